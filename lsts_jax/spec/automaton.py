@@ -1,0 +1,205 @@
+"""SPECTRL -> reward machine: task automaton, subset construction, minimisation.
+
+The task automaton follows DiRL's recursion (``achieve b`` = {0 -true-> 0, 0 -b-> 1,
+1 -true-> 1}, guards and-ed for ``ensuring``, sequencing by copying the second automaton's initial
+transitions onto the first's final states, choice through a fresh initial state). It reads one
+state per step, starting before s_0, and accepts a trace once it has reached a final state on some
+prefix, so acceptance is made absorbing.
+
+The deterministic machine runs over *valuations* of the atomic predicates: valuation index
+``v = sum(2**i for true props[i])``. The result is minimal (Moore partition refinement), complete,
+numbered in BFS order from the initial state 0, with one absorbing accepting state when the spec
+is satisfiable and at most one rejecting sink (a state from which acceptance is unreachable).
+``delta[u, v]`` is a dense int32 table that jitted code indexes directly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from functools import cached_property
+from itertools import permutations
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .ast import (Achieve, And, AnyOrder, Atom, Either, Ensuring, Not, Or, Pred, Seq, Spec,
+                  TrueP, true)
+from .graph import _conj
+
+
+@dataclass
+class _NFA:
+    delta: list[list[tuple[int, Pred]]]  # state -> [(target, guard)]
+    final: set[int]
+
+
+def _nfa(spec: Spec) -> _NFA:
+    if isinstance(spec, Achieve):
+        return _NFA([[(0, true), (1, spec.pred)], [(1, true)]], {1})
+    if isinstance(spec, Ensuring):
+        a, b = _nfa(spec.spec), spec.pred
+        return _NFA([[(t, _conj(g, b)) for t, g in tr] for tr in a.delta], set(a.final))
+    if isinstance(spec, AnyOrder):  # exact by definition: the or of all orderings
+        orders = [Seq(o) if len(o) > 1 else o[0] for o in permutations(spec.parts)]
+        return _nfa(Either(tuple(orders)) if len(orders) > 1 else orders[0])
+    parts = [_nfa(p) for p in spec.parts]
+    a = parts[0]
+    for b in parts[1:]:
+        a = _nfa_seq(a, b) if isinstance(spec, Seq) else _nfa_or(a, b)
+    return a
+
+
+def _nfa_seq(a: _NFA, b: _NFA) -> _NFA:
+    n = len(a.delta)
+    delta = [list(tr) for tr in a.delta] + [[(t + n, g) for t, g in tr] for tr in b.delta]
+    for f in a.final:
+        delta[f] += [(t + n, g) for t, g in b.delta[0]]
+    return _NFA(delta, {f + n for f in b.final})
+
+
+def _nfa_or(a: _NFA, b: _NFA) -> _NFA:
+    na = len(a.delta)
+    start = [(t + 1, g) for t, g in a.delta[0]] + [(t + na + 1, g) for t, g in b.delta[0]]
+    delta = ([start] + [[(t + 1, g) for t, g in tr] for tr in a.delta]
+             + [[(t + na + 1, g) for t, g in tr] for tr in b.delta])
+    return _NFA(delta, {f + 1 for f in a.final} | {f + na + 1 for f in b.final})
+
+
+def truth_table(b: Pred, props: Sequence[str]) -> np.ndarray:
+    """bool[2**P]: the value of b under every valuation (index = sum of 2**i over true props)."""
+    bits = (np.arange(2 ** len(props))[:, None] >> np.arange(len(props))[None, :]) & 1
+    index = {p: i for i, p in enumerate(props)}
+
+    def ev(b):
+        if isinstance(b, Atom):
+            return bits[:, index[b.name]].astype(bool)
+        if isinstance(b, TrueP):
+            return np.ones(len(bits), bool)
+        if isinstance(b, Not):
+            return ~ev(b.arg)
+        if isinstance(b, And):
+            return np.logical_and.reduce([ev(a) for a in b.args])
+        if isinstance(b, Or):
+            return np.logical_or.reduce([ev(a) for a in b.args])
+        raise TypeError(f"not a predicate: {b!r}")
+
+    return ev(b)
+
+
+def valuation_index(labels: Mapping[str, bool], props: Sequence[str]) -> int:
+    return sum(1 << i for i, p in enumerate(props) if labels[p])
+
+
+@dataclass(frozen=True)
+class RewardMachine:
+    """Minimal complete DFA over valuations of `props`; accepting states are absorbing."""
+    props: tuple[str, ...]
+    delta: np.ndarray          # int32[U, 2**P]
+    accepting: tuple[int, ...]
+    sink: int | None
+    initial: int = 0
+
+    @property
+    def num_states(self) -> int:
+        return self.delta.shape[0]
+
+    @cached_property
+    def distance(self) -> np.ndarray:
+        """int32[U]: fewest transitions to acceptance; `num_states` where unreachable (sink)."""
+        u = self.num_states
+        dist = np.full(u, u, dtype=np.int32)
+        queue = deque(self.accepting)
+        dist[list(self.accepting)] = 0
+        preds = [set() for _ in range(u)]
+        for s in range(u):
+            for t in set(self.delta[s].tolist()):
+                preds[t].add(s)
+        while queue:
+            t = queue.popleft()
+            for s in preds[t]:
+                if dist[s] == u:
+                    dist[s] = dist[t] + 1
+                    queue.append(s)
+        return dist
+
+    def run(self, trace: Sequence[Mapping[str, bool]]) -> list[int]:
+        """Machine states after each state of the trace (the initial state excluded)."""
+        u, out = self.initial, []
+        for labels in trace:
+            u = int(self.delta[u, valuation_index(labels, self.props)])
+            out.append(u)
+        return out
+
+    def accepts(self, trace: Sequence[Mapping[str, bool]]) -> bool:
+        states = self.run(trace)
+        return bool(states) and states[-1] in self.accepting
+
+    def to_json(self) -> dict:
+        return {"props": list(self.props), "initial": self.initial,
+                "accepting": list(self.accepting), "sink": self.sink,
+                "delta": self.delta.tolist()}
+
+
+def compile_reward_machine(spec: Spec, props: Sequence[str]) -> RewardMachine:
+    """Determinise the task automaton of `spec` over valuations of `props`, then minimise."""
+    props = tuple(props)
+    nfa = _nfa(spec)
+    guards = [[(t, truth_table(g, props)) for t, g in tr] for tr in nfa.delta]
+    nv = 2 ** len(props)
+
+    # Subset construction; every subset holding a final state collapses into ACCEPT.
+    accept = frozenset({-1})
+    start = frozenset({0})
+    ids, order, rows = {start: 0}, [start], []
+    while len(rows) < len(order):
+        subset = order[len(rows)]
+        row = []
+        for v in range(nv):
+            if subset == accept:
+                nxt = accept
+            else:
+                nxt = frozenset(t for s in subset for t, tt in guards[s] if tt[v])
+                if nxt & nfa.final:
+                    nxt = accept
+            if nxt not in ids:
+                ids[nxt] = len(order)
+                order.append(nxt)
+            row.append(ids[nxt])
+        rows.append(row)
+    delta = np.asarray(rows, dtype=np.int64)
+    is_acc = np.array([s == accept for s in order])
+    return _minimise(props, delta, is_acc)
+
+
+def _minimise(props, delta: np.ndarray, is_acc: np.ndarray) -> RewardMachine:
+    # Moore refinement: split blocks by (block, blocks of successors) until stable.
+    block = is_acc.astype(np.int64)
+    while True:
+        sig = np.concatenate([block[:, None], block[delta]], axis=1)
+        _, new = np.unique(sig, axis=0, return_inverse=True)
+        new = new.reshape(-1)
+        if len(np.unique(new)) == len(np.unique(block)):
+            break
+        block = new
+    # Renumber blocks in BFS order from the initial state.
+    rep = {}
+    for s in range(len(block)):
+        rep.setdefault(int(block[s]), s)
+    number, queue = {int(block[0]): 0}, deque([int(block[0])])
+    while queue:
+        b = queue.popleft()
+        for t in delta[rep[b]]:
+            tb = int(block[t])
+            if tb not in number:
+                number[tb] = len(number)
+                queue.append(tb)
+    table = np.zeros((len(number), delta.shape[1]), dtype=np.int32)
+    accepting = set()
+    for b, u in number.items():
+        table[u] = [number[int(block[t])] for t in delta[rep[b]]]
+        if is_acc[rep[b]]:
+            accepting.add(u)
+    rm = RewardMachine(props, table, tuple(sorted(accepting)), None)
+    dead = [u for u in range(rm.num_states) if rm.distance[u] == rm.num_states]
+    return RewardMachine(props, table, rm.accepting, dead[0] if dead else None)

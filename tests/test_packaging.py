@@ -1,0 +1,53 @@
+"""The wheel installs `lsts_jax` (with `lsts_jax.envs`) and no top-level `envs` module."""
+
+import shutil
+import subprocess
+import sys
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory):
+    src = tmp_path_factory.mktemp("src")
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    for pkg in ("lsts_jax", "envs"):
+        shutil.copytree(ROOT / pkg, src / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(out), str(src)], check=True, capture_output=True)
+    (whl,) = out.glob("lsts_jax-*.whl")
+    return whl
+
+
+def test_wheel_layout(wheel):
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert "lsts_jax" in tops and "envs" not in tops
+    assert "lsts_jax/envs/__init__.py" in names and "lsts_jax/spec/parser.py" in names
+
+
+def test_installed_wheel_imports_as_lsts_jax_envs(wheel, tmp_path):
+    env = tmp_path / "venv"
+    venv.create(env, with_pip=False)
+    py = env / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps",
+                    "-q", str(wheel)], check=True, capture_output=True)
+    # Dependencies come from this interpreter's site-packages, appended after the scratch one
+    # (a plain path entry: the editable install's import hook there stays inactive).
+    site = next((env / "lib").glob("python*/site-packages"))
+    deps = [p for p in sys.path if p.endswith("site-packages")]
+    (site / "deps.pth").write_text("\n".join(deps) + "\n")
+    code = ("import lsts_jax, lsts_jax.envs, lsts_jax.spec, importlib.util as u;"
+            "print(lsts_jax.__file__);"
+            "print(u.find_spec('envs') is None)")
+    r = subprocess.run([str(py), "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                       check=True)
+    origin, no_envs = r.stdout.split()
+    assert origin.startswith(str(env)) and no_envs == "True"

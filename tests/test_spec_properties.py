@@ -1,0 +1,88 @@
+"""Property tests: the compiled forms agree with the reference trace semantics.
+
+For random formulas and random traces over a few atoms:
+trace semantics == abstract-graph acceptance == reward-machine acceptance, and `any_order`
+means exactly the `or` of its orderings (in every form, and the lattice is no larger).
+"""
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from lsts_jax.spec import (compile_graph, compile_reward_machine, expand_any_order, parse,
+                           satisfies, spec_text)
+from lsts_jax.spec.ast import (Achieve, And, AnyOrder, Atom, Either, Ensuring, Not, Or, Seq,
+                               true)
+
+PROPS = ("a", "b", "c")
+
+preds = st.recursive(
+    st.sampled_from([Atom(p) for p in PROPS] + [true]),
+    lambda sub: st.one_of(
+        sub.map(Not),
+        st.tuples(sub, sub).map(And),
+        st.tuples(sub, sub).map(Or)),
+    max_leaves=4)
+
+
+def _specs(any_order: bool):
+    def extend(sub):
+        options = [
+            st.tuples(sub, preds).map(lambda t: Ensuring(*t)),
+            st.lists(sub, min_size=2, max_size=3).map(lambda xs: Seq(tuple(xs))),
+            st.lists(sub, min_size=2, max_size=3).map(lambda xs: Either(tuple(xs))),
+        ]
+        if any_order:
+            options.append(st.lists(sub, min_size=2, max_size=3).map(lambda xs: AnyOrder(tuple(xs))))
+        return st.one_of(*options)
+    return st.recursive(preds.map(Achieve), extend, max_leaves=5)
+
+
+specs = _specs(any_order=True)
+labels = st.fixed_dictionaries({p: st.booleans() for p in PROPS})
+traces = st.lists(labels, min_size=1, max_size=7)
+SETTINGS = settings(max_examples=300, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+@SETTINGS
+@given(specs, st.lists(traces, min_size=1, max_size=6))
+def test_semantics_graph_and_reward_machine_agree(spec, trace_list):
+    graph = compile_graph(spec)
+    rm = compile_reward_machine(spec, PROPS)
+    for trace in trace_list:
+        want = satisfies(spec, trace)
+        assert graph.accepts(trace) == want, (spec_text(spec), trace)
+        assert rm.accepts(trace) == want, (spec_text(spec), trace)
+
+
+@SETTINGS
+@given(st.lists(_specs(any_order=False), min_size=2, max_size=3),
+       st.lists(traces, min_size=1, max_size=6))
+def test_any_order_equals_expanded_or(parts, trace_list):
+    lattice = AnyOrder(tuple(parts))
+    expanded = expand_any_order(lattice)
+    g_lat, g_exp = compile_graph(lattice), compile_graph(expanded)
+    assert g_lat.num_nodes <= g_exp.num_nodes
+    assert g_lat.num_paths == g_exp.num_paths
+    for trace in trace_list:
+        want = satisfies(expanded, trace)
+        assert satisfies(lattice, trace) == want
+        assert g_lat.accepts(trace) == want
+        assert g_exp.accepts(trace) == want
+
+
+@SETTINGS
+@given(specs)
+def test_text_round_trip(spec):
+    assert parse(spec_text(spec)) == spec
+
+
+@SETTINGS
+@given(specs)
+def test_compiled_graph_is_a_pruned_topological_dag(spec):
+    g = compile_graph(spec)
+    assert all(e.src < e.dst for e in g.edges)          # topological numbering, acyclic
+    assert g.initial == 0 and g.final
+    assert all(not g.out_edges(f) for f in g.final)     # finals are sinks
+    on_path = {i for path in g.paths() for i in path}
+    assert on_path == set(range(len(g.edges)))          # nothing off a q0 -> F path survives
