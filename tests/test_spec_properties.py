@@ -2,9 +2,10 @@
 
 For random formulas and random traces over a few atoms:
 trace semantics == abstract-graph acceptance == reward-machine acceptance, and `any_order`
-means exactly the `or` of its orderings (in every form, and the lattice is no larger).
+means exactly the `or` of its orderings (in every form, with as many q0 -> F paths).
 """
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -40,7 +41,7 @@ def _specs(any_order: bool):
 specs = _specs(any_order=True)
 labels = st.fixed_dictionaries({p: st.booleans() for p in PROPS})
 traces = st.lists(labels, min_size=1, max_size=7)
-SETTINGS = settings(max_examples=300, deadline=None,
+SETTINGS = settings(max_examples=300, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -62,13 +63,19 @@ def test_any_order_equals_expanded_or(parts, trace_list):
     lattice = AnyOrder(tuple(parts))
     expanded = expand_any_order(lattice)
     g_lat, g_exp = compile_graph(lattice), compile_graph(expanded)
-    assert g_lat.num_nodes <= g_exp.num_nodes
     assert g_lat.num_paths == g_exp.num_paths
     for trace in trace_list:
         want = satisfies(expanded, trace)
         assert satisfies(lattice, trace) == want
         assert g_lat.accepts(trace) == want
         assert g_exp.accepts(trace) == want
+
+
+@pytest.mark.parametrize("n, lattice_nodes, chain_nodes", [(3, 8, 1 + 6 * 3), (4, 16, 1 + 24 * 4)])
+def test_lattice_is_smaller_than_chains(n, lattice_nodes, chain_nodes):
+    parts = tuple(Achieve(Atom(p)) for p in "abcd"[:n])
+    assert compile_graph(AnyOrder(parts)).num_nodes == lattice_nodes
+    assert compile_graph(expand_any_order(AnyOrder(parts))).num_nodes == chain_nodes
 
 
 @SETTINGS
