@@ -1,0 +1,1 @@
+"""Throughput and sample-efficiency benchmarks; results/ holds their JSON records."""
