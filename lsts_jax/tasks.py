@@ -148,10 +148,13 @@ class SubTaskTable:
         """bool[E]: a sibling's reach predicate holds (Task(q, p) fails)."""
         return jnp.any(jnp.asarray(self.avoid) & reach_true[None, :], axis=1)
 
-    def advance(self, pointer: jnp.ndarray, cons_true: jnp.ndarray) -> jnp.ndarray:
-        """DiRL's pointer rule: move each edge's pointer to the first holding constraint at or
-        after it; the result equals num_constraints where the list ran out (the edge failed)."""
+    def advance(self, pointer: jnp.ndarray, cons_true: jnp.ndarray, edges=None) -> jnp.ndarray:
+        """DiRL's pointer rule: move each pointer to the first holding constraint at or after
+        it; the result equals the edge's constraint count where the list ran out (it failed).
+        Without `edges`, pointer is int[E] and cons_true bool[E, C]; with `edges` (int, any
+        shape), pointer and cons_true[..., C] belong to those edges."""
         k = jnp.arange(cons_true.shape[-1])
         n = jnp.asarray(self.num_constraints)
+        n = n if edges is None else n[edges]
         ok = cons_true & (k >= pointer[..., None]) & (k < n[..., None])
         return jnp.where(jnp.any(ok, axis=-1), jnp.argmax(ok, axis=-1), n)

@@ -1,0 +1,203 @@
+"""Run configuration: one flat dataclass; every field is a CLI flag and may come from a file.
+
+`parse_config(argv)` reads `--config FILE` (YAML or JSON) first, then the flags, which win.
+Unknown options and bad values raise ConfigError with one sentence naming the option; the CLI
+prints it and exits 2. Defaults say where they come from (paper, authors' code, or here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+from dataclasses import dataclass, field, fields
+from typing import get_type_hints
+
+RESET_MODES = ("chain", "reached", "teleport")
+
+
+class ConfigError(ValueError):
+    """A bad option: the message is one sentence for a person."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    # what to run
+    domain: str = "gridworld"
+    method: str = "lsts"
+    spec: str = ""                    # empty: the domain's default specification
+    trials: int = 10
+    seed: int = 0
+    budget: float = 5e7               # interactions per trial before a run gives up (paper)
+    out: str = ""                     # run directory; empty: runs/<domain>-<method>-s<seed>
+    # sub-task episodes
+    reset_mode: str = "chain"         # chain (paper) | reached (DiRL) | teleport (authors' code)
+    allocated: int = 100              # steps allocated per sub-task (paper: 100)
+    horizon: int = 500                # whole-task horizon for single-task methods
+    # teacher (defaults: the authors' code where the paper is silent)
+    alpha: float = 0.1
+    epsilon: float = 0.5
+    window: int = 100                 # W: episodes in the convergence window
+    eta: float = 0.93                 # success threshold of the convergence test
+    tau: float = -1.0                 # plateau |g_t - g_(t-1)| < tau; negative: off (code)
+    signal: str = "return"            # return (paper) | progress (authors' code)
+    sampler: str = "epsilon"          # epsilon-greedy | thompson
+    eval_episodes: int = 200          # final evaluation of the chained policies from S0
+    # student (PPO)
+    num_envs: int = 16
+    rollout_len: int = 128
+    chunk_updates: int = 1            # x = chunk_updates * rollout_len * num_envs
+    epochs: int = 4
+    minibatches: int = 4
+    lr: float = 2.5e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    vf_coef: float = 0.5
+    ent_coef: float = 0.01
+    max_grad_norm: float = 0.5
+    advantage: str = "gae"
+    torso: str = "mlp"
+    hidden: tuple = field(default=(64, 64))
+    # bookkeeping
+    checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
+    progress: bool = True
+
+    def validate(self) -> RunConfig:
+        from .domain import domain_names
+        from .methods import METHODS
+
+        def bad(option, value, expected):
+            raise ConfigError(f"--{option.replace('_', '-')}: {expected}, got {value!r}")
+
+        if self.domain not in domain_names():
+            bad("domain", self.domain, f"choose one of {', '.join(domain_names())}")
+        if self.method not in METHODS:
+            bad("method", self.method, f"choose one of {', '.join(sorted(METHODS))}")
+        if self.reset_mode not in RESET_MODES:
+            bad("reset_mode", self.reset_mode, f"choose one of {', '.join(RESET_MODES)}")
+        if self.signal not in ("return", "progress"):
+            bad("signal", self.signal, "choose return or progress")
+        if self.sampler not in ("epsilon", "thompson"):
+            bad("sampler", self.sampler, "choose epsilon or thompson")
+        if self.advantage not in ("gae", "mc"):
+            bad("advantage", self.advantage, "choose gae or mc")
+        if self.torso not in ("mlp", "cnn"):
+            bad("torso", self.torso, "choose mlp or cnn")
+        for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
+                     "minibatches", "allocated", "horizon", "window", "eval_episodes"):
+            if getattr(self, name) < 1:
+                bad(name, getattr(self, name), "must be a positive integer")
+        if self.budget <= 0:
+            bad("budget", self.budget, "must be positive")
+        for name in ("alpha", "epsilon", "eta", "gamma", "gae_lambda"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                bad(name, getattr(self, name), "must lie in [0, 1]")
+        if (self.num_envs * self.rollout_len) % self.minibatches:
+            bad("minibatches", self.minibatches, "must divide num_envs * rollout_len")
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            bad("hidden", self.hidden, "must be positive layer widths like 64,64")
+        return self
+
+    @property
+    def out_dir(self) -> str:
+        return self.out or os.path.join("runs", f"{self.domain}-{self.method}-s{self.seed}")
+
+    @property
+    def chunk_interactions(self) -> int:
+        return self.chunk_updates * self.rollout_len * self.num_envs
+
+    def ppo(self):
+        from .student.ppo import PPOConfig
+        return PPOConfig(num_envs=self.num_envs, rollout_len=self.rollout_len,
+                         updates_per_chunk=self.chunk_updates, epochs=self.epochs,
+                         minibatches=self.minibatches, lr=self.lr, gamma=self.gamma,
+                         gae_lambda=self.gae_lambda, clip=self.clip, vf_coef=self.vf_coef,
+                         ent_coef=self.ent_coef, max_grad_norm=self.max_grad_norm,
+                         advantage=self.advantage, torso=self.torso,
+                         hidden=tuple(int(h) for h in self.hidden), window=self.window)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+_TYPES = get_type_hints(RunConfig)
+
+
+def _convert(name: str, value):
+    kind = _TYPES[name]
+    try:
+        if kind is bool:
+            if isinstance(value, bool):
+                return value
+            if str(value).lower() in ("1", "true", "yes", "on"):
+                return True
+            if str(value).lower() in ("0", "false", "no", "off"):
+                return False
+            raise ValueError
+        if kind is tuple:
+            items = value if isinstance(value, (list, tuple)) else str(value).split(",")
+            return tuple(int(v) for v in items)
+        if kind is int:
+            f = float(value)
+            if f != int(f):
+                raise ValueError
+            return int(f)
+        return kind(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"--{name.replace('_', '-')}: expected {kind.__name__}, "
+                          f"got {value!r}") from None
+
+
+def load_file(path: str) -> dict:
+    try:
+        text = open(path).read()
+    except OSError as err:
+        raise ConfigError(f"--config: cannot read {path}: {err.strerror}") from None
+    try:
+        if path.endswith((".yaml", ".yml")):
+            import yaml
+            data = yaml.safe_load(text)
+        else:
+            data = json.loads(text)
+    except Exception as err:  # noqa: BLE001 - any parse error is the file's fault
+        raise ConfigError(f"--config: {path} is not valid "
+                          f"{'YAML' if path.endswith(('.yaml', '.yml')) else 'JSON'}: "
+                          f"{str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config: {path} must hold a mapping of option: value")
+    known = {f.name for f in fields(RunConfig)}
+    for key in data:
+        norm = str(key).replace("-", "_")
+        if norm not in known:
+            raise ConfigError(f"--config: unknown option {key!r} in {path}")
+    return {str(k).replace("-", "_"): v for k, v in data.items()}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ConfigError(message)
+
+
+def build_parser(prog: str) -> argparse.ArgumentParser:
+    ap = _Parser(prog=prog, description="Train LSTS or a baseline on a domain.",
+                 argument_default=argparse.SUPPRESS)
+    ap.add_argument("--config", help="YAML or JSON file of options (flags override it)")
+    ap.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its checkpoint")
+    for f in fields(RunConfig):
+        ap.add_argument("--" + f.name.replace("_", "-"), dest=f.name, metavar=f.name.upper(),
+                        help=f"default: {f.default if f.default is not dataclasses.MISSING else f.default_factory()}")
+    return ap
+
+
+def parse_config(argv, prog: str = "python -m lsts_jax.run") -> tuple[RunConfig, str | None]:
+    """(config, resume dir or None) from command-line arguments."""
+    args = vars(build_parser(prog).parse_args(argv))
+    resume = args.pop("resume", None)
+    values = load_file(args.pop("config")) if "config" in args else {}
+    values.update(args)
+    conf = RunConfig(**{k: _convert(k, v) for k, v in values.items()})
+    return conf.validate(), resume

@@ -1,0 +1,66 @@
+"""What the task layer needs from a domain, and the registry of domains.
+
+A domain is an environment with gymnax's functional API plus three facts: the predicate names its
+labels follow, how an observation becomes network input, and (optionally) a hand-placed start
+state per abstract-graph node of its default spec (the authors' "teleport" starts). The engine
+knows nothing of sub-tasks; everything about rewards lives in lsts_jax.episodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import jax
+
+
+@dataclass(frozen=True)
+class Domain:
+    name: str
+    env: Any                       # reset(key, params) / step_env(key, state, action, params)
+    params: Any                    # env params pytree (static map, max steps, ...)
+    predicates: tuple[str, ...]    # label order of env.labels(state, params) -> bool[P]
+    spec: str                      # the domain's default specification (text syntax)
+    num_actions: int
+    features: Callable[[Any], tuple[jax.Array, jax.Array]]  # obs -> (grid[H,W,C], extra[D])
+    # teleport(key, node) -> env state at node `node` of the default spec's graph; None if the
+    # domain has no hand-placed starts.
+    teleport: Callable[[jax.Array, jax.Array], Any] | None = None
+    notes: dict = field(default_factory=dict)
+
+    def labels(self, state) -> jax.Array:
+        return self.env.labels(state, self.params)
+
+    def reset(self, key):
+        return self.env.reset(key, self.params)
+
+    def observe(self, state):
+        return self.env.get_obs(state, self.params)
+
+    def step(self, key, state, action):
+        """One step without auto-reset (gymnax's step_env): (obs, state, terminated)."""
+        obs, state, _, terminated, _ = self.env.step_env(key, state, action, self.params)
+        return obs, state, terminated
+
+
+_REGISTRY: dict[str, Callable[..., Domain]] = {}
+
+
+def register(name: str):
+    def deco(factory):
+        _REGISTRY[name] = factory
+        return factory
+    return deco
+
+
+def make_domain(name: str, **kwargs) -> Domain:
+    if name not in _REGISTRY:
+        from . import domains  # noqa: F401  (registers the built-in domains)
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown domain {name!r}; known domains: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name](**kwargs)
+
+
+def domain_names() -> list[str]:
+    from . import domains  # noqa: F401
+    return sorted(_REGISTRY)

@@ -1,0 +1,65 @@
+"""Built-in domains: how each environment meets the task layer (lsts_jax.domain.Domain).
+
+NineRooms (`gridworld`): the paper's released 10x10 map. Network input: the (object, colour,
+state) image scaled by 1/10, plus one-hot direction and the carried item (object, colour, name
+id) scaled by 1/10 (the original omitted the carried item). Hand-placed starts per node of the
+default spec's graph reproduce the authors' `ninerooms2.py`: q1 at (1,1) holding the hard key;
+q2 at (7,7) holding the easy key with the hard key at (1,1) or (2,1); q3 at (4,1) with the door
+open (holding the easy key); q0 and q4 the ordinary start.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .domain import Domain, register
+from .envs.gridworld import make as make_grid
+from .envs.gridworld import objects as O
+
+NINE_ROOMS_SPEC = ("((achieve hard_key or achieve easy_key) ; achieve door_open ; "
+                   "achieve goal) ensuring !lava")
+
+
+def grid_features(obs):
+    """Grid observation -> (image / 10, [one-hot direction, carried item / 10])."""
+    grid = obs["image"].astype(jnp.float32) / 10.0
+    extra = jnp.concatenate([jax.nn.one_hot(obs["direction"], 4),
+                             obs["carrying"].astype(jnp.float32) / 10.0])
+    return grid, extra
+
+
+def _nine_rooms_teleport(env, params):
+    def cell(state, x, y):
+        return state.grid[y, x]
+
+    def take(state, x, y):
+        """Hold the key lying at (x, y): the cell empties, the item goes to the hands."""
+        c = cell(state, x, y)
+        grid = state.grid.at[y, x].set(jnp.array([O.EMPTY, 0, 0, 0], jnp.uint8))
+        return state.replace(grid=grid, carry=jnp.stack([c[O.OBJ], c[O.COLOUR], c[O.NAME]]))
+
+    def teleport(key, node):
+        k_reset, k_spot = jax.random.split(key)
+        _, s0 = env.reset_env(k_reset, params)
+        hard = take(s0, 1, 1).replace(pos=jnp.array([1, 1], jnp.int32))
+        easy = take(s0, 7, 7).replace(pos=jnp.array([7, 7], jnp.int32))
+        moved = easy.grid.at[1, 2].set(easy.grid[1, 1]).at[1, 1].set(easy.grid[1, 2])
+        easy = easy.replace(grid=jnp.where(jax.random.bernoulli(k_spot), moved, easy.grid))
+        door = take(s0, 7, 7)
+        door = door.replace(grid=door.grid.at[1, 3, O.STATE].set(O.OPEN),
+                            pos=jnp.array([4, 1], jnp.int32))
+        states = [s0, hard, easy, door, door]
+        index = jnp.clip(node, 0, len(states) - 1)
+        return jax.tree.map(lambda *xs: jnp.stack(xs)[index], *states)
+
+    return teleport
+
+
+@register("gridworld")
+def nine_rooms(view_size: int = 0) -> Domain:
+    env, params = make_grid("nine_rooms", view_size=view_size)
+    return Domain("gridworld", env, params, tuple(env.predicate_names), NINE_ROOMS_SPEC,
+                  env.num_actions, grid_features,
+                  teleport=None if view_size else _nine_rooms_teleport(env, params),
+                  notes={"map": "nine_rooms", "view_size": view_size})

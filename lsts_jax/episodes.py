@@ -1,0 +1,243 @@
+"""Sub-task and whole-task episodes on device: rewards, success, failure, resets.
+
+Two *views* turn environment steps into learning signals for a stack of K policies:
+
+``GraphView`` (LSTS, LSTS^ct, DiRL, TSCL): policies are the abstract graph's edges. An episode
+sits at a node q and follows edge e (its policy acts). Edge e = (q -> p) succeeds when its reach
+predicate holds while its constraint pointer has not run out and no sibling's reach predicate
+holds (the paper's reach-avoid Task(q, p)); it fails on a sibling's predicate, on the constraint
+list running out (DiRL's pointer rule), on a terminal hazard (lava) or when its `allocated` steps
+are spent. Reward on success: ``1 - 0.9 * steps / allocated``, else 0. On success the episode
+moves to p and draws the next edge from the plan's row ``edge_probs[p]``; a zero row ends the
+episode there. Resets put the episode at the plan's ``start_node`` by one of three modes:
+
+* ``chain`` (the paper): from s0 ~ S0 at q0, walking the plan's learned edges to the start node
+  (those steps are *prefix* interactions, counted apart);
+* ``reached`` (DiRL): restore an environment state stored when an earlier episode reached the
+  start node (a per-node ring buffer on device; q0 uses S0; an empty buffer falls back to chain);
+* ``teleport``: the domain's hand-placed start state for that node.
+
+``MachineView`` (LFS, GSRS, QRM): one whole-task episode tracked by the reward machine on device;
+reward on acceptance (same formula with the whole horizon), failure on the rejecting sink, a
+terminal hazard or the horizon. The machine state can be appended to the observation and can
+select the policy (QRM's policy bank).
+
+Both views expose the same three functions used by the Student's rollout: ``reset`` (a fresh
+slot), ``policy`` (which of the K policies acts) and ``after_step`` (reward, segment end, episode
+end, statistics) so one PPO serves every method.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from .domain import Domain
+from .spec import CompiledSpec
+from .tasks import SubTaskTable, bool_values
+
+RESET_MODES = ("chain", "reached", "teleport")
+
+
+@struct.dataclass
+class Slot:
+    """One environment of one trial, with its place in the task."""
+    env_state: Any
+    obs: Any
+    node: jax.Array       # abstract node (GraphView) or machine state (MachineView)
+    edge: jax.Array       # active policy / edge id
+    pointer: jax.Array    # constraint pointer of the active edge
+    t_seg: jax.Array      # steps in the current segment (edge or whole episode)
+    prefix: jax.Array     # bool: the active edge is walked by a frozen policy (chain prefix)
+
+
+@struct.dataclass
+class Plan:
+    """The Teacher's orders for one trial and one chunk (arrays only: no recompiles)."""
+    edge_probs: jax.Array   # float[N, K]: on entering node q, draw the edge from row q
+    trainable: jax.Array    # bool[K]: whose transitions update their policy
+    start_node: jax.Array   # int: where episodes begin (chain mode walks there from q0)
+
+
+@struct.dataclass
+class StepInfo:
+    reward: jax.Array       # float
+    seg_done: jax.Array     # bool: the acting policy's segment ended (no bootstrap)
+    seg_success: jax.Array  # bool
+    episode_done: jax.Array
+    episode_success: jax.Array  # the episode reached a node with no further edge / acceptance
+
+
+def ring_push(buf, head, keys, mask, values, num_keys):
+    """Append values[b] (where mask[b]) to ring buffer row keys[b]; buf leaves are [N, W, ...].
+
+    Several rows may receive several items in one call: each item goes to its row's head plus
+    its rank among this call's items for that row."""
+    onehot = (keys[:, None] == jnp.arange(num_keys)[None, :]) & mask[:, None]
+    rank = jnp.cumsum(onehot, axis=0) - 1
+    width = jax.tree.leaves(buf)[0].shape[1]
+    pos = (head[keys] + rank[jnp.arange(keys.shape[0]), keys]) % width
+    row = jnp.where(mask, keys, num_keys)  # out of range: dropped
+    buf = jax.tree.map(lambda b, v: b.at[row, pos].set(v, mode="drop"), buf, values)
+    return buf, head + onehot.sum(0)
+
+
+class GraphView:
+    """Sub-task episodes over the abstract graph's edges (module docstring)."""
+
+    def __init__(self, domain: Domain, compiled: CompiledSpec, allocated: int = 100,
+                 reset_mode: str = "chain", buffer_size: int = 64):
+        if reset_mode not in RESET_MODES:
+            raise ValueError(f"reset mode must be one of {', '.join(RESET_MODES)}, "
+                             f"got {reset_mode!r}")
+        if reset_mode == "teleport" and domain.teleport is None:
+            raise ValueError(f"domain {domain.name!r} has no hand-placed starts: use reset mode "
+                             "'chain' or 'reached'")
+        self.domain, self.graph = domain, compiled.graph
+        self.table = SubTaskTable.build(compiled.graph, domain.predicates)
+        self.num_policies = self.table.num_edges
+        self.num_nodes = compiled.graph.num_nodes
+        self.allocated, self.reset_mode, self.buffer_size = allocated, reset_mode, buffer_size
+        self.extra_dim = 0
+        self.final = np.isin(np.arange(self.num_nodes), compiled.graph.final)
+
+    # -- per-trial state beyond the slots: the reached-state buffer
+    def init_memory(self, key):
+        if self.reset_mode != "reached":
+            return ()
+        _, s0 = self.domain.reset(key)
+        buf = jax.tree.map(lambda x: jnp.broadcast_to(x, (self.num_nodes, self.buffer_size)
+                                                      + x.shape), s0)
+        return (buf, jnp.zeros(self.num_nodes, jnp.int32))
+
+    def _draw_edge(self, key, plan: Plan, node):
+        probs = plan.edge_probs[node]
+        edge = jax.random.categorical(key, jnp.log(probs + 1e-30))
+        return jnp.where(probs.sum() > 0, edge, -1).astype(jnp.int32)
+
+    def reset(self, key, plan: Plan, memory) -> Slot:
+        k_env, k_edge, k_buf, k_tp = jax.random.split(key, 4)
+        obs, state = self.domain.reset(k_env)
+        node = jnp.int32(0)
+        if self.reset_mode != "chain":
+            start = plan.start_node.astype(jnp.int32)
+            if self.reset_mode == "teleport":
+                placed, usable = self.domain.teleport(k_tp, start), jnp.bool_(True)
+            else:
+                buf, count = memory
+                n = jnp.minimum(count[start], self.buffer_size)
+                usable = n > 0
+                pick = jax.random.randint(k_buf, (), 0, jnp.maximum(n, 1))
+                placed = jax.tree.map(lambda b: b[start, pick], buf)
+            usable = usable & (start != 0)
+            state = jax.tree.map(lambda a, b: jnp.where(usable, a, b), placed, state)
+            obs = jax.tree.map(lambda a, b: jnp.where(usable, a, b),
+                               self.domain.observe(placed), obs)
+            node = jnp.where(usable, start, 0)
+        edge = self._draw_edge(k_edge, plan, node)
+        return Slot(state, obs, node, edge, jnp.int32(0), jnp.int32(0),
+                    ~plan.trainable[jnp.maximum(edge, 0)])
+
+    def policy(self, slot: Slot):
+        return jnp.maximum(slot.edge, 0)
+
+    def extra(self, slot: Slot):
+        return jnp.zeros((0,), jnp.float32)
+
+    def after_step(self, key, slot: Slot, state, obs, terminated, plan: Plan):
+        """Advance the task after one env step; returns (slot before any reset, StepInfo)."""
+        t = self.table
+        e = jnp.maximum(slot.edge, 0)
+        reach, cons = t.edge_values(bool_values(self.domain.labels(state)))
+        reach = reach > 0
+        pointer = t.advance(slot.pointer, cons[e] > 0, e)
+        t_seg = slot.t_seg + 1
+        broke = pointer >= jnp.asarray(t.num_constraints)[e]
+        avoided = t.avoid_hit(reach)[e]
+        success = reach[e] & ~broke & ~avoided
+        fail = ~success & (broke | avoided | terminated | (t_seg >= self.allocated))
+        reward = jnp.where(success, 1.0 - 0.9 * t_seg / self.allocated, 0.0)
+        nxt_node = jnp.where(success, jnp.asarray(t.dst)[e], slot.node)
+        nxt_edge = jnp.where(success, self._draw_edge(key, plan, nxt_node), slot.edge)
+        episode_success = success & (nxt_edge < 0)
+        info = StepInfo(reward.astype(jnp.float32), success | fail, success,
+                        fail | episode_success, episode_success)
+        new = Slot(state, obs, nxt_node, nxt_edge,
+                   jnp.where(success, 0, pointer).astype(jnp.int32),
+                   jnp.where(success, 0, t_seg).astype(jnp.int32),
+                   ~plan.trainable[jnp.maximum(nxt_edge, 0)])
+        return new, info
+
+    def remember(self, memory, slots_before: Slot, info: StepInfo, slots_after: Slot):
+        """Store the env states where a segment succeeded (the reached-state buffer)."""
+        if self.reset_mode != "reached":
+            return memory
+        buf, count = memory
+        return ring_push(buf, count, slots_after.node, info.seg_success, slots_after.env_state,
+                         self.num_nodes)
+
+
+class MachineView:
+    """Whole-task episodes tracked by the reward machine (module docstring)."""
+
+    def __init__(self, domain: Domain, compiled: CompiledSpec, horizon: int = 500,
+                 machine_in_obs: bool = True, policy_per_state: bool = False,
+                 shaping: np.ndarray | None = None, gamma: float = 0.99):
+        rm = compiled.reward_machine
+        if tuple(rm.props) != tuple(domain.predicates):
+            raise ValueError("the reward machine must be compiled over the domain's predicates")
+        self.domain, self.rm = domain, rm
+        self.delta = jnp.asarray(rm.delta)
+        self.accepting = jnp.asarray(np.isin(np.arange(rm.num_states), rm.accepting))
+        self.sink = jnp.asarray(np.arange(rm.num_states) == (rm.sink if rm.sink is not None
+                                                              else -1))
+        self.horizon = horizon
+        self.machine_in_obs, self.policy_per_state = machine_in_obs, policy_per_state
+        self.num_policies = rm.num_states if policy_per_state else 1
+        self.extra_dim = rm.num_states if machine_in_obs else 0
+        self.potential = None if shaping is None else jnp.asarray(shaping, jnp.float32)
+        self.gamma = gamma
+        self.weights = 2 ** jnp.arange(len(rm.props))
+
+    def init_memory(self, key):
+        return ()
+
+    def reset(self, key, plan: Plan, memory) -> Slot:
+        obs, state = self.domain.reset(key)
+        u = jnp.int32(self.rm.initial)
+        return Slot(state, obs, u, self._policy_of(u), jnp.int32(0), jnp.int32(0),
+                    jnp.bool_(False))
+
+    def _policy_of(self, u):
+        return u if self.policy_per_state else jnp.zeros_like(u)
+
+    def policy(self, slot: Slot):
+        return self._policy_of(slot.node)
+
+    def extra(self, slot: Slot):
+        if not self.machine_in_obs:
+            return jnp.zeros((0,), jnp.float32)
+        return jax.nn.one_hot(slot.node, self.rm.num_states, dtype=jnp.float32)
+
+    def after_step(self, key, slot: Slot, state, obs, terminated, plan: Plan):
+        labels = self.domain.labels(state)
+        u = self.delta[slot.node, jnp.sum(labels * self.weights)]
+        t_seg = slot.t_seg + 1
+        success = self.accepting[u]
+        fail = ~success & (self.sink[u] | terminated | (t_seg >= self.horizon))
+        reward = jnp.where(success, 1.0 - 0.9 * t_seg / self.horizon, 0.0)
+        if self.potential is not None:  # potential-based shaping; Phi(terminal) = 0
+            phi_next = jnp.where(success | fail, 0.0, self.potential[u])
+            reward = reward + self.gamma * phi_next - self.potential[slot.node]
+        done = success | fail
+        info = StepInfo(reward.astype(jnp.float32), done, success, done, success)
+        new = Slot(state, obs, u, self._policy_of(u), jnp.int32(0), t_seg.astype(jnp.int32),
+                   jnp.bool_(False))
+        return new, info
+
+    def remember(self, memory, slots_before, info, slots_after):
+        return memory

@@ -1,0 +1,84 @@
+"""Run directories that can be trusted: atomic files, and the provenance every result records."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import platform
+import tempfile
+from importlib import metadata
+
+import numpy as np
+
+
+def _atomic_bytes(path: str, data: bytes) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(path: str, obj) -> None:
+    _atomic_bytes(path, (json.dumps(obj, indent=2, default=_plain) + "\n").encode())
+
+
+def write_npz(path: str, **arrays) -> None:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    _atomic_bytes(path, buf.getvalue())
+
+
+def append_jsonl(path: str, records) -> None:
+    """Append whole lines (one write per call), so a killed run leaves only complete records."""
+    text = "".join(json.dumps(r, default=_plain) + "\n" for r in records)
+    with open(path, "a") as f:
+        f.write(text)
+
+
+def _plain(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def provenance() -> dict:
+    """Package versions and device: what every result file records beside its config."""
+    import jax
+
+    versions = {}
+    for pkg in ("lsts-jax", "jax", "jaxlib", "flax", "optax", "chex", "gymnax", "numpy"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    dev = jax.devices()[0]
+    return {"versions": versions, "python": platform.python_version(),
+            "device": {"platform": dev.platform, "kind": dev.device_kind,
+                       "count": jax.device_count()},
+            "host": platform.node()}
+
+
+def device_tag() -> str:
+    """Short device name for result file names: cpu, gpu-h100, gpu-h200, ..."""
+    import jax
+
+    dev = jax.devices()[0]
+    if dev.platform == "cpu":
+        return "cpu"
+    kind = dev.device_kind.lower()
+    for name in ("h200", "h100", "a100", "v100", "l4", "t4"):
+        if name in kind:
+            return f"{dev.platform}-{name}"
+    return dev.platform

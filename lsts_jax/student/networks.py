@@ -1,0 +1,87 @@
+"""Actor-critic networks, stacked along a leading policy axis.
+
+Every method keeps its policies (one per sub-task edge, per reward-machine state, or a single
+one) as one pytree whose leaves carry a leading axis of size K. A forward pass evaluates all K
+policies on the batch and selects each sample's own policy: at the sizes used here (K <= ~33,
+small networks) that is cheaper than gathering per-sample weights, keeps one compiled program for
+any choice of learner, and makes the per-policy masked update a plain `where` on the K axis.
+
+Two torsos:
+* ``mlp``: flatten -> Dense(h) -> tanh -> Dense(h) -> tanh (the fast one on CPUs; 64x64 default);
+* ``cnn``: the paper's 2 conv + 2 dense (Conv 16 3x3 -> ReLU -> Conv 32 3x3 -> ReLU -> flatten ->
+  Dense(h) -> ReLU -> Dense(h) -> ReLU). XLA's CPU convolutions are slow; pick per device by
+  measurement (benchmarks/bench_student.py) and every figure names the network it used.
+Actor and critic have separate torsos, as the authors' code does.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+class _MLPTorso(nn.Module):
+    hidden: Sequence[int]
+
+    @nn.compact
+    def __call__(self, x):
+        for h in self.hidden:
+            x = nn.tanh(nn.Dense(h, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+        return x
+
+
+class _CNNTorso(nn.Module):
+    hidden: Sequence[int]
+
+    @nn.compact
+    def __call__(self, x):
+        x = nn.relu(nn.Conv(16, (3, 3), padding="SAME")(x))
+        x = nn.relu(nn.Conv(32, (3, 3), padding="SAME")(x))
+        x = x.reshape(x.shape[:-3] + (-1,))
+        for h in self.hidden:
+            x = nn.relu(nn.Dense(h)(x))
+        return x
+
+
+class ActorCritic(nn.Module):
+    """(grid, extra) -> (logits[A], value). `grid` is float[H, W, C]; `extra` a float vector
+    (agent direction, carried item, machine state one-hot, ...) joined after the torso."""
+    num_actions: int
+    torso: str = "mlp"
+    hidden: Sequence[int] = (64, 64)
+
+    @nn.compact
+    def __call__(self, grid, extra):
+        torso = {"mlp": _MLPTorso, "cnn": _CNNTorso}[self.torso]
+
+        def head(out_dim, scale, name):
+            if self.torso == "mlp":
+                flat = grid.reshape(grid.shape[:-3] + (-1,))
+                z = torso(self.hidden, name=f"{name}_torso")(jnp.concatenate([flat, extra], -1))
+            else:
+                z = torso(self.hidden, name=f"{name}_torso")(grid)
+                z = jnp.concatenate([z, extra], -1)
+            return nn.Dense(out_dim, kernel_init=nn.initializers.orthogonal(scale),
+                            name=f"{name}_head")(z)
+
+        logits = head(self.num_actions, 0.01, "actor")
+        value = head(1, 1.0, "critic")[..., 0]
+        return logits, value
+
+
+def init_stacked(net: ActorCritic, keys, grid_shape, extra_dim: int):
+    """Parameters of len(keys) independent networks, stacked on a leading axis."""
+    grid = jnp.zeros(tuple(grid_shape), jnp.float32)
+    extra = jnp.zeros((extra_dim,), jnp.float32)
+    return jax.vmap(lambda k: net.init(k, grid, extra))(keys)
+
+
+def apply_selected(net: ActorCritic, params, grid, extra, policy):
+    """logits[B, A], value[B] of each sample under its own policy (`policy` int[B])."""
+    logits, value = jax.vmap(net.apply, in_axes=(0, None, None))(params, grid, extra)
+    b = jnp.arange(grid.shape[0])
+    return logits[policy, b], value[policy, b]

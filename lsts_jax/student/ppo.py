@@ -1,0 +1,305 @@
+"""The Student: PPO over a stack of K policies, trained in compiled chunks of x interactions.
+
+`Student(domain, view, config)` builds two pure functions:
+
+* ``init(key) -> carry`` for one trial (vmap it over trials: `init_trials`);
+* ``train_chunk(carry, plan) -> (carry, stats)``: ``config.updates_per_chunk`` rounds of
+  (rollout of ``rollout_len`` steps in ``num_envs`` environments, then PPO epochs), i.e.
+  x = updates_per_chunk * rollout_len * num_envs interactions per trial; `train_trials` is its
+  jitted vmap over the trial axis.
+
+Per-policy masked update: every transition carries the policy that acted; the loss weights each
+sample by ``trainable[policy] / count[policy]`` (each trainable policy gets the mean loss of its
+own samples), gradients are clipped per policy, Adam runs per policy (vmapped optimiser state),
+and parameters and optimiser state of frozen policies are kept bit-identical with a `where` on
+the policy axis. Which policies train is data (the plan), so changing the learner never
+recompiles.
+
+Defaults and their sources: gamma 0.99, GAE lambda 0.95, clip 0.2, value coefficient 0.5,
+entropy 0.01, 4 epochs x 4 minibatches, lr 2.5e-4, grad norm 0.5 (PureJaxRL's tuned PPO, the
+common baseline); the paper's appendix values (GAE 0.95, lr 1e-3, entropy 1e-3) and the authors'
+(Monte-Carlo returns normalised per batch, entropy 0.01) are configurations, see `PPOConfig`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from ..episodes import Plan, ring_push
+from .networks import ActorCritic, apply_selected, init_stacked
+
+ADVANTAGES = ("gae", "mc")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    num_envs: int = 16            # environments per trial
+    rollout_len: int = 128        # steps per environment between updates
+    updates_per_chunk: int = 1    # x = updates_per_chunk * rollout_len * num_envs
+    epochs: int = 4
+    minibatches: int = 4
+    lr: float = 2.5e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    vf_coef: float = 0.5
+    ent_coef: float = 0.01
+    max_grad_norm: float = 0.5
+    advantage: str = "gae"        # "gae" | "mc" (the authors': normalised Monte-Carlo returns)
+    torso: str = "mlp"            # "mlp" | "cnn" (the paper's 2 conv + 2 dense)
+    hidden: tuple[int, ...] = (64, 64)
+    window: int = 100             # per-policy outcome window (the convergence test's W)
+
+    def __post_init__(self):
+        if self.advantage not in ADVANTAGES:
+            raise ValueError(f"advantage must be one of {ADVANTAGES}, got {self.advantage!r}")
+        if self.torso not in ("mlp", "cnn"):
+            raise ValueError(f"torso must be 'mlp' or 'cnn', got {self.torso!r}")
+        if (self.num_envs * self.rollout_len) % self.minibatches:
+            raise ValueError("num_envs * rollout_len must be divisible by minibatches")
+
+    @property
+    def chunk_interactions(self) -> int:
+        return self.updates_per_chunk * self.rollout_len * self.num_envs
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@struct.dataclass
+class Carry:
+    params: dict
+    opt_state: tuple
+    slots: object          # Slot with a leading env axis
+    memory: object         # the view's per-trial memory (reached-state buffer)
+    key: jax.Array
+    outcomes: jax.Array    # bool[K, W]: last W segment outcomes per policy
+    out_head: jax.Array    # int32[K]: segments recorded per policy (ever)
+    interactions: jax.Array  # int32: all env steps of this trial so far
+
+
+@struct.dataclass
+class Stats:
+    """Per trial, per policy (K axis) unless said otherwise, for one chunk."""
+    segments: jax.Array        # segments ended
+    successes: jax.Array
+    return_sum: jax.Array      # summed rewards of those segments' steps
+    learner_steps: jax.Array   # scalar: steps taken by trainable policies
+    prefix_steps: jax.Array    # scalar: steps of frozen policies (chain walks)
+    eval_steps: jax.Array      # scalar: steps of an evaluation plan (no training)
+    episodes: jax.Array        # scalar
+    episode_successes: jax.Array  # scalar
+
+
+class Student:
+    def __init__(self, domain, view, config: PPOConfig):
+        self.domain, self.view, self.cfg = domain, view, config
+        self.net = ActorCritic(domain.num_actions, config.torso, tuple(config.hidden))
+        self.tx = optax.adam(config.lr, eps=1e-5)
+        obs, _ = domain.reset(jax.random.PRNGKey(0))
+        grid, extra = domain.features(obs)
+        self.grid_shape = grid.shape
+        self.extra_dim = extra.shape[-1] + view.extra_dim
+        self.num_policies = view.num_policies
+
+    # ------------------------------------------------------------------ set-up
+    def init_params(self, keys):
+        """Stacked parameters for trials `keys` (int[T, 2]) -> leaves [T, K, ...].
+
+        One flat vmap over T * K networks: nesting the trial vmap around the policy vmap made
+        XLA:CPU hang inside the orthogonal initialiser's QR when K == 1 (jax 0.10.2)."""
+        k = self.num_policies
+        flat = jax.vmap(lambda kk: jax.random.split(kk, k))(keys).reshape(-1, keys.shape[-1])
+        params = init_stacked(self.net, flat, self.grid_shape, self.extra_dim)
+        return jax.tree.map(lambda x: x.reshape((keys.shape[0], k) + x.shape[1:]), params)
+
+    def init(self, key, plan: Plan, params) -> Carry:
+        """The carry of one trial around given stacked parameters (leaves [K, ...])."""
+        k_mem, k_env, k_run = jax.random.split(key, 3)
+        memory = self.view.init_memory(k_mem)
+        slots = jax.vmap(self.view.reset, in_axes=(0, None, None))(
+            jax.random.split(k_env, self.cfg.num_envs), plan, memory)
+        k = self.num_policies
+        return Carry(params, jax.vmap(self.tx.init)(params), slots, memory, k_run,
+                     jnp.zeros((k, self.cfg.window), bool), jnp.zeros(k, jnp.int32),
+                     jnp.int32(0))
+
+    def features(self, slot):
+        grid, extra = self.domain.features(slot.obs)
+        return grid.astype(jnp.float32), jnp.concatenate(
+            [extra.astype(jnp.float32), self.view.extra(slot)], -1)
+
+    # ------------------------------------------------------------------ rollout
+    def _env_step(self, params, plan: Plan, memory, slots, key):
+        k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
+        n = self.cfg.num_envs
+        grid, extra = jax.vmap(self.features)(slots)
+        pol = jax.vmap(self.view.policy)(slots)
+        logits, value = apply_selected(self.net, params, grid, extra, pol)
+        action = jax.random.categorical(k_act, logits)
+        logp = jax.nn.log_softmax(logits)[jnp.arange(n), action]
+        obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
+                                                       slots.env_state, action)
+        moved, info = jax.vmap(self.view.after_step, in_axes=(0, 0, 0, 0, 0, None))(
+            jax.random.split(k_task, n), slots, state, obs, term, plan)
+        memory = self.view.remember(memory, slots, info, moved)
+        fresh = jax.vmap(self.view.reset, in_axes=(0, None, None))(
+            jax.random.split(k_reset, n), plan, memory)
+        done = info.episode_done
+        nxt = jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)),
+                                                  f, m), fresh, moved)
+        trans = dict(grid=grid, extra=extra, policy=pol, action=action, logp=logp, value=value,
+                     reward=info.reward, done=info.seg_done, success=info.seg_success,
+                     episode_done=done, episode_success=info.episode_success)
+        return memory, nxt, trans
+
+    def rollout(self, params, plan, memory, slots, key):
+        def body(c, k):
+            memory, slots = c
+            memory, slots, trans = self._env_step(params, plan, memory, slots, k)
+            return (memory, slots), trans
+        (memory, slots), traj = jax.lax.scan(body, (memory, slots),
+                                             jax.random.split(key, self.cfg.rollout_len))
+        return memory, slots, traj
+
+    # ------------------------------------------------------------------ update
+    def _targets(self, params, traj, last_slots):
+        """Advantages and value targets ([T, B]); segments end at `done` (no bootstrap)."""
+        cfg = self.cfg
+        grid, extra = jax.vmap(self.features)(last_slots)
+        pol = jax.vmap(self.view.policy)(last_slots)
+        _, last_value = apply_selected(self.net, params, grid, extra, pol)
+        notdone = 1.0 - traj["done"].astype(jnp.float32)
+        lam = cfg.gae_lambda if cfg.advantage == "gae" else 1.0
+
+        def back(carry, x):
+            adv_next, v_next, g_next = carry
+            r, v, nd = x
+            delta = r + cfg.gamma * v_next * nd - v
+            adv = delta + cfg.gamma * lam * nd * adv_next
+            g = r + cfg.gamma * nd * g_next
+            return (adv, v, g), (adv, g)
+
+        zero = jnp.zeros_like(last_value)
+        _, (adv, ret) = jax.lax.scan(back, (zero, last_value, last_value),
+                                     (traj["reward"], traj["value"], notdone), reverse=True)
+        if cfg.advantage == "gae":
+            return adv, adv + traj["value"]
+        # the authors' variant: returns normalised per policy over the batch, A = G_norm - V
+        pol, mask = traj["policy"], jnp.ones_like(ret, bool)
+        mean, std = _per_policy_moments(ret, pol, mask, self.num_policies)
+        g = (ret - mean[pol]) / (std[pol] + 1e-8)
+        return g - traj["value"], g
+
+    def _loss(self, params, batch, trainable):
+        cfg, k = self.cfg, self.num_policies
+        logits, value = apply_selected(self.net, params, batch["grid"], batch["extra"],
+                                       batch["policy"])
+        logp_all = jax.nn.log_softmax(logits)
+        logp = logp_all[jnp.arange(logits.shape[0]), batch["action"]]
+        mask = trainable[batch["policy"]]
+        mean, std = _per_policy_moments(batch["adv"], batch["policy"], mask, k)
+        adv = (batch["adv"] - mean[batch["policy"]]) / (std[batch["policy"]] + 1e-8)
+        ratio = jnp.exp(logp - batch["logp"])
+        pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip, 1 + cfg.clip) * adv)
+        v_clip = batch["value"] + jnp.clip(value - batch["value"], -cfg.clip, cfg.clip)
+        vf = 0.5 * jnp.maximum((value - batch["target"]) ** 2, (v_clip - batch["target"]) ** 2)
+        ent = -(jnp.exp(logp_all) * logp_all).sum(-1)
+        per_sample = pg + cfg.vf_coef * vf - cfg.ent_coef * ent
+        count = jax.ops.segment_sum(mask.astype(jnp.float32), batch["policy"], k)
+        weight = mask / jnp.maximum(count[batch["policy"]], 1.0)
+        return jnp.sum(weight * per_sample)
+
+    def update(self, params, opt_state, traj, last_slots, trainable, key):
+        cfg = self.cfg
+        adv, target = self._targets(params, traj, last_slots)
+        size = cfg.rollout_len * cfg.num_envs
+        flat = {name: traj[name].reshape((size,) + traj[name].shape[2:])
+                for name in ("grid", "extra", "policy", "action", "logp", "value")}
+        flat["adv"], flat["target"] = adv.reshape(-1), target.reshape(-1)
+
+        def minibatch(c, idx):
+            params, opt_state = c
+            batch = jax.tree.map(lambda x: x[idx], flat)
+            grads = jax.grad(self._loss)(params, batch, trainable)
+            grads = _clip_per_policy(grads, cfg.max_grad_norm)
+            updates, new_opt = jax.vmap(self.tx.update)(grads, opt_state, params)
+            new_params = optax.apply_updates(params, updates)
+            keep = lambda new, old: jnp.where(  # noqa: E731 - frozen policies stay identical
+                trainable.reshape((-1,) + (1,) * (old.ndim - 1)), new, old)
+            return (jax.tree.map(keep, new_params, params),
+                    jax.tree.map(keep, new_opt, opt_state)), None
+
+        def epoch(c, k):
+            idx = jax.random.permutation(k, size).reshape(cfg.minibatches, -1)
+            return jax.lax.scan(minibatch, c, idx)[0], None
+
+        (params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state),
+                                              jax.random.split(key, cfg.epochs))
+        return params, opt_state
+
+    # ------------------------------------------------------------------ the chunk
+    def train_chunk(self, carry: Carry, plan: Plan, train: bool = True):
+        k = self.num_policies
+
+        def one_update(c, _):
+            key, k_roll, k_upd = jax.random.split(c.key, 3)
+            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll)
+            if train:
+                params, opt_state = self.update(c.params, c.opt_state, traj, slots,
+                                                plan.trainable, k_upd)
+            else:
+                params, opt_state = c.params, c.opt_state
+            pol = traj["policy"].reshape(-1)
+            done = traj["done"].reshape(-1)
+            succ = traj["success"].reshape(-1)
+            outcomes, head = ring_push(c.outcomes, c.out_head, pol, done, succ, k)
+            trainable_step = plan.trainable[pol]
+            steps = jnp.float32(pol.shape[0])
+            learner = jnp.sum(trainable_step).astype(jnp.float32) if train else 0.0
+            stats = Stats(
+                segments=jax.ops.segment_sum(done.astype(jnp.float32), pol, k),
+                successes=jax.ops.segment_sum(succ.astype(jnp.float32), pol, k),
+                return_sum=jax.ops.segment_sum(traj["reward"].reshape(-1), pol, k),
+                learner_steps=jnp.float32(learner),
+                prefix_steps=(steps - learner) if train else jnp.float32(0),
+                eval_steps=jnp.float32(0) if train else steps,
+                episodes=traj["episode_done"].sum().astype(jnp.float32),
+                episode_successes=traj["episode_success"].sum().astype(jnp.float32))
+            c = Carry(params, opt_state, slots, memory, key, outcomes, head,
+                      c.interactions + pol.shape[0])
+            return c, stats
+
+        carry, stats = jax.lax.scan(one_update, carry, None, self.cfg.updates_per_chunk)
+        return carry, jax.tree.map(lambda x: x.sum(0), stats)
+
+    # ------------------------------------------------------------------ trials as a batch axis
+    def init_trials(self, keys, plans):
+        """Carries of len(keys) trials (a leading trial axis), one per key."""
+        def go(keys, plans):
+            k_par, k_rest = jax.vmap(jax.random.split, out_axes=1)(keys)
+            return jax.vmap(self.init)(k_rest, plans, self.init_params(k_par))
+        return jax.jit(go)(keys, plans)
+
+    def compiled_chunk(self, train: bool = True):
+        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
+        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)), donate_argnums=0)
+
+
+def _per_policy_moments(x, policy, mask, k):
+    w = mask.astype(jnp.float32)
+    n = jnp.maximum(jax.ops.segment_sum(w, policy, k), 1.0)
+    mean = jax.ops.segment_sum(w * x, policy, k) / n
+    var = jax.ops.segment_sum(w * (x - mean[policy]) ** 2, policy, k) / n
+    return mean, jnp.sqrt(var)
+
+
+def _clip_per_policy(grads, max_norm):
+    sq = sum(jnp.sum(g.reshape(g.shape[0], -1) ** 2, axis=1) for g in jax.tree.leaves(grads))
+    scale = jnp.minimum(1.0, max_norm / (jnp.sqrt(sq) + 1e-6))
+    return jax.tree.map(lambda g: g * scale.reshape((-1,) + (1,) * (g.ndim - 1)), grads)

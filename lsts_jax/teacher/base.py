@@ -1,0 +1,99 @@
+"""The host-side Teacher interface, and the trivial teacher of single-task methods.
+
+A Teacher runs per trial on the host. After every compiled chunk it reads a few numbers (the
+chunk's per-policy statistics and the per-policy window of recent segment outcomes) and writes
+the next plan: numpy arrays of fixed shapes, so the Student never recompiles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class HostPlan:
+    """numpy mirror of lsts_jax.episodes.Plan for one trial."""
+    edge_probs: np.ndarray   # float32[N, K]
+    trainable: np.ndarray    # bool[K]
+    start_node: int = 0
+
+
+@dataclass
+class ChunkResult:
+    """What one trial's teacher sees after a chunk (numpy, host side)."""
+    segments: np.ndarray        # float[K]
+    successes: np.ndarray       # float[K]
+    return_sum: np.ndarray      # float[K]
+    window: np.ndarray          # bool[K, W] last W outcomes per policy (ring order)
+    window_count: np.ndarray    # int[K] outcomes recorded per policy, ever
+    episodes: float
+    episode_successes: float
+    steps: int                  # interactions of this chunk (all kinds)
+
+
+def window_rate(r: ChunkResult, k: int, width: int) -> tuple[float, int]:
+    """(success rate over policy k's last min(count, W) outcomes, that count)."""
+    n = int(min(r.window_count[k], width))
+    return (float(r.window[k, :n].mean()) if n else 0.0), n
+
+
+class Teacher:
+    done: bool = False          # stop training this trial
+    converged: bool = False     # reached the method's success criterion
+    interactions: int = 0       # training interactions so far (all env steps of training)
+
+    def plan(self) -> HostPlan:
+        raise NotImplementedError
+
+    def observe(self, result: ChunkResult) -> None:
+        raise NotImplementedError
+
+    def eval_plan(self) -> HostPlan:
+        """The plan whose episodes from S0 measure final whole-task success."""
+        raise NotImplementedError
+
+    def summary(self) -> dict:
+        return {}
+
+    def state_dict(self) -> dict:
+        return dict(vars(self))
+
+    def load_state_dict(self, state: dict) -> None:
+        vars(self).update(state)
+
+
+class SingleTaskTeacher(Teacher):
+    """LFS, GSRS, QRM: train every policy on the whole task until the last W episodes succeed
+    at rate >= eta (then `converged`) or the budget is spent."""
+
+    def __init__(self, num_nodes: int, num_policies: int, eta: float, window: int,
+                 budget: float):
+        self.num_nodes, self.k = num_nodes, num_policies
+        self.eta, self.window, self.budget = eta, window, budget
+        self.recent: list[tuple[float, float]] = []   # (successes, episodes) per chunk
+        self.steps = 0
+
+    def plan(self) -> HostPlan:
+        return HostPlan(np.zeros((self.num_nodes, self.k), np.float32),
+                        np.full(self.k, not self.done), 0)
+
+    eval_plan = plan
+
+    def observe(self, r: ChunkResult) -> None:
+        self.steps += 1
+        self.interactions += int(r.steps)
+        self.recent.append((float(r.episode_successes), float(r.episodes)))
+        while len(self.recent) > 1 and sum(e for _, e in self.recent[1:]) >= self.window:
+            self.recent.pop(0)
+        succ, eps = map(sum, zip(*self.recent))
+        self.success = succ / eps if eps else 0.0
+        if eps >= self.window and self.success >= self.eta:
+            self.converged = self.done = True
+        if self.interactions >= self.budget:
+            self.done = True
+
+    def summary(self) -> dict:
+        return {"converged": self.converged, "interactions": self.interactions,
+                "train_success": getattr(self, "success", 0.0), "path": []}
