@@ -6,7 +6,7 @@ EXTRAS  ?= test
 GRID_SPEC := ((achieve hard_key or achieve easy_key) ; achieve door_open ; achieve goal) ensuring !lava
 GRID_PREDICATES := hard_key,easy_key,door_open,goal,lava
 
-.PHONY: install run test test-slow bench-env clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts clean
 
 install: $(STAMP)
 
@@ -33,6 +33,12 @@ test-slow: $(STAMP)
 
 bench-env: $(STAMP)
 	$(PY) benchmarks/bench_env.py
+
+bench-student: $(STAMP)
+	$(PY) benchmarks/bench_student.py
+
+bench-lsts: $(STAMP)
+	$(PY) benchmarks/bench_lsts.py
 
 clean:
 	rm -rf .venv build dist *.egg-info

@@ -25,6 +25,7 @@ class ConfigError(ValueError):
 class RunConfig:
     # what to run
     domain: str = "gridworld"
+    map: str = "nine_rooms"           # gridworld map (nine_rooms: the paper's)
     method: str = "lsts"
     spec: str = ""                    # empty: the domain's default specification
     trials: int = 10

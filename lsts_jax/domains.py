@@ -1,6 +1,7 @@
 """Built-in domains: how each environment meets the task layer (lsts_jax.domain.Domain).
 
-NineRooms (`gridworld`): the paper's released 10x10 map. Network input: the (object, colour,
+NineRooms (`gridworld`, map `nine_rooms`): the paper's released 10x10 map; `key_corridor` is a
+one-row key -> door -> goal map for quick CPU checks of whole runs. Network input: the (object, colour,
 state) image scaled by 1/10, plus one-hot direction and the carried item (object, colour, name
 id) scaled by 1/10 (the original omitted the carried item). Hand-placed starts per node of the
 default spec's graph reproduce the authors' `ninerooms2.py`: q1 at (1,1) holding the hard key;
@@ -56,10 +57,17 @@ def _nine_rooms_teleport(env, params):
     return teleport
 
 
+GRID_SPECS = {"nine_rooms": NINE_ROOMS_SPEC,
+              "key_corridor": "achieve key ; achieve door_open ; achieve goal"}
+
+
 @register("gridworld")
-def nine_rooms(view_size: int = 0) -> Domain:
-    env, params = make_grid("nine_rooms", view_size=view_size)
-    return Domain("gridworld", env, params, tuple(env.predicate_names), NINE_ROOMS_SPEC,
-                  env.num_actions, grid_features,
-                  teleport=None if view_size else _nine_rooms_teleport(env, params),
-                  notes={"map": "nine_rooms", "view_size": view_size})
+def gridworld(map: str = "nine_rooms", view_size: int = 0) -> Domain:
+    """A gridworld map (`nine_rooms`, the paper's, by default) with its default spec."""
+    if map not in GRID_SPECS:
+        raise ValueError(f"unknown gridworld map {map!r}; known maps: {', '.join(GRID_SPECS)}")
+    env, params = make_grid(map, view_size=view_size)
+    teleport = _nine_rooms_teleport(env, params) if map == "nine_rooms" and not view_size else None
+    return Domain("gridworld", env, params, tuple(env.predicate_names), GRID_SPECS[map],
+                  env.num_actions, grid_features, teleport=teleport,
+                  notes={"map": map, "view_size": view_size})

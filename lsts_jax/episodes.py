@@ -9,7 +9,7 @@ holds (the paper's reach-avoid Task(q, p)); it fails on a sibling's predicate, o
 list running out (DiRL's pointer rule), on a terminal hazard (lava) or when its `allocated` steps
 are spent. Reward on success: ``1 - 0.9 * steps / allocated``, else 0. On success the episode
 moves to p and draws the next edge from the plan's row ``edge_probs[p]``; a zero row ends the
-episode there. Resets put the episode at the plan's ``start_node`` by one of three modes:
+episode there (a whole-task success when p is final). Resets put the episode at the plan's ``start_node`` by one of three modes:
 
 * ``chain`` (the paper): from s0 ~ S0 at q0, walking the plan's learned edges to the start node
   (those steps are *prefix* interactions, counted apart);
@@ -163,9 +163,9 @@ class GraphView:
         reward = jnp.where(success, 1.0 - 0.9 * t_seg / self.allocated, 0.0)
         nxt_node = jnp.where(success, jnp.asarray(t.dst)[e], slot.node)
         nxt_edge = jnp.where(success, self._draw_edge(key, plan, nxt_node), slot.edge)
-        episode_success = success & (nxt_edge < 0)
-        info = StepInfo(reward.astype(jnp.float32), success | fail, success,
-                        fail | episode_success, episode_success)
+        ends_here = success & (nxt_edge < 0)
+        info = StepInfo(reward.astype(jnp.float32), success | fail, success, fail | ends_here,
+                        ends_here & jnp.asarray(self.final)[nxt_node])
         new = Slot(state, obs, nxt_node, nxt_edge,
                    jnp.where(success, 0, pointer).astype(jnp.int32),
                    jnp.where(success, 0, t_seg).astype(jnp.int32),

@@ -39,7 +39,8 @@ def _stack(plans: list[HostPlan]) -> Plan:
 class Run:
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
-        self.domain = make_domain(cfg.domain)
+        self.domain = make_domain(cfg.domain, **({"map": cfg.map}
+                                                 if cfg.domain == "gridworld" else {}))
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
@@ -139,17 +140,13 @@ class Run:
         print(line[:200], end="", file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self) -> tuple[np.ndarray, np.ndarray]:
-        """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes.
+    def evaluate(self, greedy: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes,
+        sampling actions (the policies as trained) or taking the likeliest (`greedy`).
         Returns (success rate per trial, evaluation interactions per trial)."""
         plan = _stack([t.eval_plan() for t in self.teachers])
-        student = self.student
-        carry = jax.jit(jax.vmap(lambda c, p, k: c.replace(slots=jax.vmap(
-            student.view.reset, in_axes=(0, None, None))(
-                jax.random.split(k, student.cfg.num_envs), p, c.memory))))(
-            self.carry, plan, jax.random.split(jax.random.PRNGKey(self.cfg.seed + 1),
-                                               self.cfg.trials))
-        chunk = student.compiled_chunk(train=False)
+        carry = jax.tree.map(jnp.copy, self.carry)  # a new plan restarts episodes from S0
+        chunk = self.student.compiled_chunk(train=False, greedy=greedy)
         eps = np.zeros(self.cfg.trials)
         wins = np.zeros(self.cfg.trials)
         steps = np.zeros(self.cfg.trials)
@@ -164,6 +161,7 @@ class Run:
     # ------------------------------------------------------------------ files
     def write_outputs(self):
         success, eval_steps = self.evaluate()
+        greedy, greedy_steps = self.evaluate(greedy=True)
         cfg = self.cfg
         trials = []
         for i, t in enumerate(self.teachers):
@@ -171,13 +169,16 @@ class Run:
             trials.append({"seed": self.trial_seeds[i], "converged": bool(t.converged),
                            "interactions": int(t.interactions),
                            "final_success": float(success[i]),
-                           "eval_interactions": int(eval_steps[i]), "path": s.get("path", []),
+                           "final_success_greedy": float(greedy[i]),
+                           "eval_interactions": int(eval_steps[i] + greedy_steps[i]),
+                           "path": s.get("path", []),
                            **{k: v for k, v in s.items()
                               if k not in ("converged", "interactions", "path")}})
         inter = np.array([t["interactions"] for t in trials], float)
         fs = np.array([t["final_success"] for t in trials])
         summary = {"domain": cfg.domain, "method": cfg.method,
-                   "settings": {"reset_mode": cfg.reset_mode, "allocated": cfg.allocated,
+                   "settings": {"map": cfg.map, "reset_mode": cfg.reset_mode,
+                                "allocated": cfg.allocated,
                                 "network": f"{cfg.torso} {list(cfg.hidden)}",
                                 "chunk_interactions": cfg.chunk_interactions,
                                 "signal": cfg.signal, "eta": cfg.eta, "window": cfg.window,
@@ -186,7 +187,9 @@ class Run:
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
                    "final_success_mean": float(fs.mean()), "final_success_sd": float(fs.std()),
-                   "eval_interactions_mean": float(eval_steps.mean())}
+                   "final_success_greedy_mean": float(np.mean([t["final_success_greedy"]
+                                                               for t in trials])),
+                   "eval_interactions_mean": float((eval_steps + greedy_steps).mean())}
         runio.write_json(os.path.join(self.out, "summary.json"), summary)
         self._write_curves()
         self._plots(summary)

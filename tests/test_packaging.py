@@ -33,6 +33,14 @@ def test_wheel_layout(wheel):
     assert "lsts_jax/envs/__init__.py" in names and "lsts_jax/spec/parser.py" in names
 
 
+def test_wheel_holds_every_package_of_the_tree(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for root, installed in (("lsts_jax", "lsts_jax"), ("envs", "lsts_jax/envs")):
+        for init in (ROOT / root).rglob("__init__.py"):
+            rel = init.relative_to(ROOT / root).as_posix()
+            assert f"{installed}/{rel}" in names, f"{root}/{rel} is missing from the wheel"
+
+
 def test_installed_wheel_imports_as_lsts_jax_envs(wheel, tmp_path):
     env = tmp_path / "venv"
     venv.create(env, with_pip=False)

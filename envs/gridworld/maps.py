@@ -300,4 +300,18 @@ predicate lava on lava
 max_steps 100
 """
 
-MAPS = {"nine_rooms": NINE_ROOMS}
+# A one-corridor map for CPU checks of whole runs: key, locked door, goal in a row (8 steps).
+KEY_CORRIDOR = """\
+#########
+#>.K.D.G#
+#########
+
+K@3,1 name=key
+D@5,1 state=locked name=door
+predicate key carrying key
+predicate door_open open door
+predicate goal on goal
+max_steps 100
+"""
+
+MAPS = {"nine_rooms": NINE_ROOMS, "key_corridor": KEY_CORRIDOR}

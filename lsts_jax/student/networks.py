@@ -12,6 +12,11 @@ Two torsos:
   Dense(h) -> ReLU -> Dense(h) -> ReLU). XLA's CPU convolutions are slow; pick per device by
   measurement (benchmarks/bench_student.py) and every figure names the network it used.
 Actor and critic have separate torsos, as the authors' code does.
+
+Initialisation: variance scaling with the scales of PureJaxRL's orthogonal init (sqrt 2 for
+hidden layers, 0.01 for the policy head, 1 for the value head), drawn as truncated normals.
+Orthogonal init itself needs a QR factorisation, and jaxlib's batched CPU QR deadlocked on this
+2-core machine when two ran at once (both XLA pool threads waiting for each other's sub-tasks).
 """
 
 from __future__ import annotations
@@ -24,13 +29,18 @@ import jax.numpy as jnp
 import numpy as np
 
 
+def scaled(gain: float):
+    """Weights with the per-entry variance of an orthogonal matrix of this gain, QR-free."""
+    return nn.initializers.variance_scaling(gain ** 2, "fan_in", "truncated_normal")
+
+
 class _MLPTorso(nn.Module):
     hidden: Sequence[int]
 
     @nn.compact
     def __call__(self, x):
         for h in self.hidden:
-            x = nn.tanh(nn.Dense(h, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+            x = nn.tanh(nn.Dense(h, kernel_init=scaled(np.sqrt(2)))(x))
         return x
 
 
@@ -65,8 +75,7 @@ class ActorCritic(nn.Module):
             else:
                 z = torso(self.hidden, name=f"{name}_torso")(grid)
                 z = jnp.concatenate([z, extra], -1)
-            return nn.Dense(out_dim, kernel_init=nn.initializers.orthogonal(scale),
-                            name=f"{name}_head")(z)
+            return nn.Dense(out_dim, kernel_init=scaled(scale), name=f"{name}_head")(z)
 
         logits = head(self.num_actions, 0.01, "actor")
         value = head(1, 1.0, "critic")[..., 0]

@@ -81,6 +81,8 @@ class Carry:
     outcomes: jax.Array    # bool[K, W]: last W segment outcomes per policy
     out_head: jax.Array    # int32[K]: segments recorded per policy (ever)
     interactions: jax.Array  # int32: all env steps of this trial so far
+    plan: Plan             # the plan of the last chunk: a new plan restarts the episodes
+
 
 
 @struct.dataclass
@@ -109,10 +111,8 @@ class Student:
 
     # ------------------------------------------------------------------ set-up
     def init_params(self, keys):
-        """Stacked parameters for trials `keys` (int[T, 2]) -> leaves [T, K, ...].
-
-        One flat vmap over T * K networks: nesting the trial vmap around the policy vmap made
-        XLA:CPU hang inside the orthogonal initialiser's QR when K == 1 (jax 0.10.2)."""
+        """Stacked parameters for trials `keys` (int[T, 2]) -> leaves [T, K, ...], from one
+        flat vmap over the T * K networks."""
         k = self.num_policies
         flat = jax.vmap(lambda kk: jax.random.split(kk, k))(keys).reshape(-1, keys.shape[-1])
         params = init_stacked(self.net, flat, self.grid_shape, self.extra_dim)
@@ -127,7 +127,18 @@ class Student:
         k = self.num_policies
         return Carry(params, jax.vmap(self.tx.init)(params), slots, memory, k_run,
                      jnp.zeros((k, self.cfg.window), bool), jnp.zeros(k, jnp.int32),
-                     jnp.int32(0))
+                     jnp.int32(0), plan)
+
+    def restart_if_replanned(self, carry: Carry, plan: Plan) -> Carry:
+        """Fresh episodes when the plan differs from the last chunk's, so that every step of a
+        chunk serves its own plan (no frozen leftovers of the previous learner)."""
+        same = jax.tree.reduce(jnp.logical_and, jax.tree.map(
+            lambda a, b: jnp.all(a == b), carry.plan, plan))
+        key, k_reset = jax.random.split(carry.key)
+        fresh = jax.vmap(self.view.reset, in_axes=(0, None, None))(
+            jax.random.split(k_reset, self.cfg.num_envs), plan, carry.memory)
+        slots = jax.tree.map(lambda old, new: jnp.where(same, old, new), carry.slots, fresh)
+        return carry.replace(slots=slots, key=key, plan=plan)
 
     def features(self, slot):
         grid, extra = self.domain.features(slot.obs)
@@ -135,13 +146,13 @@ class Student:
             [extra.astype(jnp.float32), self.view.extra(slot)], -1)
 
     # ------------------------------------------------------------------ rollout
-    def _env_step(self, params, plan: Plan, memory, slots, key):
+    def _env_step(self, params, plan: Plan, memory, slots, key, greedy=False):
         k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
         n = self.cfg.num_envs
         grid, extra = jax.vmap(self.features)(slots)
         pol = jax.vmap(self.view.policy)(slots)
         logits, value = apply_selected(self.net, params, grid, extra, pol)
-        action = jax.random.categorical(k_act, logits)
+        action = (jnp.argmax(logits, -1) if greedy else jax.random.categorical(k_act, logits))
         logp = jax.nn.log_softmax(logits)[jnp.arange(n), action]
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
                                                        slots.env_state, action)
@@ -158,10 +169,10 @@ class Student:
                      episode_done=done, episode_success=info.episode_success)
         return memory, nxt, trans
 
-    def rollout(self, params, plan, memory, slots, key):
+    def rollout(self, params, plan, memory, slots, key, greedy=False):
         def body(c, k):
             memory, slots = c
-            memory, slots, trans = self._env_step(params, plan, memory, slots, k)
+            memory, slots, trans = self._env_step(params, plan, memory, slots, k, greedy)
             return (memory, slots), trans
         (memory, slots), traj = jax.lax.scan(body, (memory, slots),
                                              jax.random.split(key, self.cfg.rollout_len))
@@ -244,12 +255,14 @@ class Student:
         return params, opt_state
 
     # ------------------------------------------------------------------ the chunk
-    def train_chunk(self, carry: Carry, plan: Plan, train: bool = True):
+    def train_chunk(self, carry: Carry, plan: Plan, train: bool = True, greedy: bool = False):
+        """One chunk; `train=False` only acts (evaluation), `greedy` takes the likeliest action."""
         k = self.num_policies
+        carry = self.restart_if_replanned(carry, plan)
 
         def one_update(c, _):
             key, k_roll, k_upd = jax.random.split(c.key, 3)
-            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll)
+            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll, greedy)
             if train:
                 params, opt_state = self.update(c.params, c.opt_state, traj, slots,
                                                 plan.trainable, k_upd)
@@ -272,7 +285,7 @@ class Student:
                 episodes=traj["episode_done"].sum().astype(jnp.float32),
                 episode_successes=traj["episode_success"].sum().astype(jnp.float32))
             c = Carry(params, opt_state, slots, memory, key, outcomes, head,
-                      c.interactions + pol.shape[0])
+                      c.interactions + pol.shape[0], plan)
             return c, stats
 
         carry, stats = jax.lax.scan(one_update, carry, None, self.cfg.updates_per_chunk)
@@ -286,9 +299,10 @@ class Student:
             return jax.vmap(self.init)(k_rest, plans, self.init_params(k_par))
         return jax.jit(go)(keys, plans)
 
-    def compiled_chunk(self, train: bool = True):
-        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
-        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)), donate_argnums=0)
+    def compiled_chunk(self, train: bool = True, greedy: bool = False):
+        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, flags)."""
+        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train, greedy)),
+                       donate_argnums=0)
 
 
 def _per_policy_moments(x, policy, mask, k):

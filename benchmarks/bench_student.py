@@ -1,0 +1,105 @@
+"""Student training throughput: environment interactions per second, PPO updates included.
+
+NineRooms, the easy-key edge (q0 -> q2) in chain mode from S0, for trials x envs-per-trial
+configurations. Each configuration compiles once (timed apart), then runs `--chunks` chunks per
+repeat; the figure is the median over `--repeats` repeats. Ratios are to the smallest
+configuration measured in the same run (1 trial x 16 envs, MLP); the authors' implementation is
+quoted by the issue at about 1.1k interactions/s on a 2-core CPU (one env, batch-1 inference),
+shown beside ours as a reference, not re-measured here.
+
+    python benchmarks/bench_student.py                 # CPU grid: 1, 10 trials x 16/64/256 envs
+    python benchmarks/bench_student.py --gpu           # adds 10 trials x 1024 envs and cnn rows
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lsts_jax import runio
+from lsts_jax.domain import make_domain
+from lsts_jax.episodes import GraphView, Plan
+from lsts_jax.spec import compile_spec
+from lsts_jax.student.ppo import PPOConfig, Student
+
+AUTHORS_CPU = 1.1e3
+
+
+def measure(trials, envs, torso, chunks, repeats, rollout_len=128):
+    domain = make_domain("gridworld")
+    compiled = compile_spec(domain.spec, domain.predicates)
+    view = GraphView(domain, compiled, allocated=100, reset_mode="chain")
+    cfg = PPOConfig(num_envs=envs, rollout_len=rollout_len, updates_per_chunk=1, torso=torso)
+    student = Student(domain, view, cfg)
+    easy = [i for i, e in enumerate(compiled.graph.edges) if str(e.reach).startswith("easy")][0]
+    probs = np.zeros((view.num_nodes, view.num_policies), np.float32)
+    probs[0, easy] = 1.0
+    trainable = np.zeros(view.num_policies, bool)
+    trainable[easy] = True
+    plan = Plan(jnp.asarray(probs), jnp.asarray(trainable), jnp.int32(0))
+    plans = jax.tree.map(lambda x: jnp.stack([x] * trials), plan)
+    keys = jax.random.split(jax.random.PRNGKey(0), trials)
+    chunk = student.compiled_chunk()
+    t0 = time.perf_counter()
+    carry = student.init_trials(keys, plans)
+    carry, stats = chunk(carry, plans)
+    jax.block_until_ready(stats)
+    compile_s = time.perf_counter() - t0
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(chunks):
+            carry, stats = chunk(carry, plans)
+        jax.block_until_ready(stats)
+        rates.append(trials * cfg.chunk_interactions * chunks / (time.perf_counter() - t0))
+    success = float(np.asarray(stats.successes[:, easy]).sum()
+                    / max(np.asarray(stats.segments[:, easy]).sum(), 1))
+    return {"trials": trials, "envs_per_trial": envs, "network": f"{torso} [64, 64]",
+            "rollout_len": rollout_len, "chunk_interactions_per_trial": cfg.chunk_interactions,
+            "compile_s": round(compile_s, 2), "interactions_per_s": statistics.median(rates),
+            "repeats": rates, "last_chunk_success": success}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--gpu", action="store_true", help="the GPU grid (adds 1024 envs, cnn)")
+    ap.add_argument("--chunks", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    grid = [(1, 16, "mlp"), (1, 64, "mlp"), (1, 256, "mlp"),
+            (10, 16, "mlp"), (10, 64, "mlp"), (10, 256, "mlp"), (1, 64, "cnn")]
+    if args.gpu:
+        grid += [(10, 1024, "mlp"), (10, 1024, "cnn"), (10, 4096, "mlp")]
+    rows = []
+    for trials, envs, torso in grid:
+        r = measure(trials, envs, torso, args.chunks, args.repeats)
+        rows.append(r)
+        print(f"{trials:>3} trials x {envs:>5} envs {torso:>4}: "
+              f"{r['interactions_per_s']:>12,.0f} interactions/s  (compile {r['compile_s']} s)",
+              flush=True)
+    base = rows[0]["interactions_per_s"]
+    for r in rows:
+        r["ratio_to_1x16_mlp"] = r["interactions_per_s"] / base
+        r["ratio_to_authors_1.1k"] = r["interactions_per_s"] / AUTHORS_CPU
+    print(f"\n| trials | envs | network | interactions/s | x (1x16 mlp) | x authors' 1.1k | compile s |")
+    print("|---:|---:|---|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['trials']} | {r['envs_per_trial']} | {r['network']} | "
+              f"{r['interactions_per_s']:,.0f} | {r['ratio_to_1x16_mlp']:.2f} | "
+              f"{r['ratio_to_authors_1.1k']:.1f} | {r['compile_s']} |")
+    out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
+                       f"student_throughput_{runio.device_tag()}.json")
+    runio.write_json(out, {"benchmark": "student_throughput", "domain": "gridworld",
+                           "edge": "q0->q2 easy key, chain mode", "seed": 0,
+                           "config": vars(args), **runio.provenance(), "rows": rows})
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

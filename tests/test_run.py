@@ -1,0 +1,98 @@
+"""`python -m lsts_jax.run`: options, run directory, resume, and one-sentence errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from lsts_jax.config import ConfigError, parse_config
+from lsts_jax.trainer import Run, run
+
+SMALL = ["--domain", "gridworld", "--map", "key_corridor", "--trials", "2", "--seed", "0",
+         "--num-envs", "8", "--rollout-len", "64", "--minibatches", "2", "--lr", "1e-3",
+         "--window", "40", "--eval-episodes", "20", "--budget", "3e5", "--progress", "false"]
+
+
+def cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "lsts_jax.run", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def lsts_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    r = cli(*SMALL, "--method", "lsts", "--out", str(out))
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out, r
+
+
+def test_lsts_run_directory(lsts_run):
+    out, r = lsts_run
+    s = json.loads((out / "summary.json").read_text())
+    assert {"domain", "method", "settings", "trials", "interactions_mean", "interactions_sd",
+            "final_success_mean", "final_success_sd"} <= set(s)
+    assert s["method"] == "lsts" and len(s["trials"]) == 2
+    for t in s["trials"]:
+        assert {"seed", "converged", "interactions", "final_success", "path"} <= set(t)
+        assert t["converged"] and t["path"] == [[0, 1], [1, 2], [2, 3]]
+        assert t["final_success"] >= 0.9
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["config"]["method"] == "lsts" and cfg["versions"]["jax"] and cfg["device"]
+    lines = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert {"step", "trial", "edge", "q", "success", "interactions"} <= set(lines[0])
+    assert (out / "curves.npz").exists()
+    assert (out / "plots" / "curves.png").exists() and (out / "plots" / "dag.png").exists()
+    assert "interactions_mean" in r.stdout
+
+
+def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
+    out, _ = lsts_run
+    cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
+                                   "--checkpoint-every", "3"])
+    r = Run(cfg)
+    (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict()}))
+    assert r.train(stop_after=7) is False      # "killed" after 7 teacher steps
+    del r
+    res = cli("--resume", str(tmp_path))
+    assert res.returncode == 0, res.stderr[-2000:]
+    want = json.loads((out / "summary.json").read_text())
+    got = json.loads((tmp_path / "summary.json").read_text())
+    assert got["trials"] == [dict(t) for t in want["trials"]]
+
+
+def test_lfs_runs(tmp_path):
+    r = cli(*SMALL[:-4], "--budget", "2e4", "--progress", "false", "--method", "lfs",
+            "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["method"] == "lfs"
+    assert all(t["converged"] or t["interactions"] >= 2e4 for t in s["trials"])
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--methd", "lsts"], "unrecognized arguments: --methd"),
+    (["--method", "nope"], "--method: choose one of"),
+    (["--trials", "two"], "--trials: expected int, got 'two'"),
+    (["--eta", "1.5"], "--eta: must lie in [0, 1]"),
+    (["--spec", "achieve dor_open"], "unknown predicate 'dor_open'"),
+    (["--map", "atlantis"], "unknown gridworld map 'atlantis'"),
+    (["--resume", "/nonexistent"], "--resume: /nonexistent/config.json is missing"),
+])
+def test_bad_options_exit_2(args, fragment, tmp_path):
+    r = cli(*args, "--out", str(tmp_path / "x"), timeout=120)
+    assert r.returncode == 2
+    assert fragment in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_config_files(tmp_path):
+    (tmp_path / "c.yaml").write_text("method: lsts_ct\ntrials: 3\nnum-envs: 32\n")
+    cfg, _ = parse_config(["--config", str(tmp_path / "c.yaml"), "--trials", "4"])
+    assert (cfg.method, cfg.trials, cfg.num_envs) == ("lsts_ct", 4, 32)
+    (tmp_path / "c.json").write_text(json.dumps({"colour": "red"}))
+    with pytest.raises(ConfigError, match="unknown option 'colour'"):
+        parse_config(["--config", str(tmp_path / "c.json")])
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(ConfigError, match="not valid JSON"):
+        parse_config(["--config", str(tmp_path / "bad.json")])
