@@ -3,9 +3,6 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-GRID_SPEC := ((achieve hard_key or achieve easy_key) ; achieve door_open ; achieve goal) ensuring !lava
-GRID_PREDICATES := hard_key,easy_key,door_open,goal,lava
-
 .PHONY: install run test test-slow bench-env bench-student bench-lsts clean
 
 install: $(STAMP)
@@ -16,14 +13,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
-# Until the LSTS trainer lands, the default job is the furthest working part: compile the
-# NineRooms objective and write its graph and reward machine under runs/.
+# The default job: LSTS on the paper's NineRooms gridworld, CPU-sized (2 trials), results under
+# runs/nine_rooms-lsts/ (summary.json, metrics.jsonl, curves.npz, plots/).
+RUN_ARGS ?= --domain gridworld --method lsts --trials 2 --seed 0 --out runs/nine_rooms-lsts
+
 run: $(STAMP)
-	mkdir -p runs/nine_rooms_spec
-	$(PY) -m lsts_jax.spec "$(GRID_SPEC)" --predicates $(GRID_PREDICATES) --json > runs/nine_rooms_spec/spec.json.tmp
-	mv runs/nine_rooms_spec/spec.json.tmp runs/nine_rooms_spec/spec.json
-	$(PY) -m lsts_jax.spec "$(GRID_SPEC)" --png runs/nine_rooms_spec/dag.png
-	$(PY) -m lsts_jax.spec "$(GRID_SPEC)" --predicates $(GRID_PREDICATES)
+	$(PY) -m lsts_jax.run $(RUN_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -8,7 +8,7 @@ quoted by the issue at about 1.1k interactions/s on a 2-core CPU (one env, batch
 shown beside ours as a reference, not re-measured here.
 
     python benchmarks/bench_student.py                 # CPU grid: 1, 10 trials x 16/64/256 envs
-    python benchmarks/bench_student.py --gpu           # adds 10 trials x 1024 envs and cnn rows
+    python benchmarks/bench_student.py --gpu           # adds 10 trials x 1024 and 4096 envs
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def measure(trials, envs, torso, chunks, repeats, rollout_len=128):
     compiled = compile_spec(domain.spec, domain.predicates)
     view = GraphView(domain, compiled, allocated=100, reset_mode="chain")
     cfg = PPOConfig(num_envs=envs, rollout_len=rollout_len, updates_per_chunk=1, torso=torso)
-    student = Student(domain, view, cfg)
+    student = Student(domain, view, cfg, max_learners=1)
     easy = [i for i, e in enumerate(compiled.graph.edges) if str(e.reach).startswith("easy")][0]
     probs = np.zeros((view.num_nodes, view.num_policies), np.float32)
     probs[0, easy] = 1.0
@@ -75,7 +75,9 @@ def main():
     grid = [(1, 16, "mlp"), (1, 64, "mlp"), (1, 256, "mlp"),
             (10, 16, "mlp"), (10, 64, "mlp"), (10, 256, "mlp"), (1, 64, "cnn")]
     if args.gpu:
-        grid += [(10, 1024, "mlp"), (10, 1024, "cnn"), (10, 4096, "mlp")]
+        # (10, 1024, "cnn") is left out: on the H100 (jax 0.11.2) XLA's autotuner hit
+        # CUDA_ERROR_ILLEGAL_ADDRESS compiling the vmapped convolutions' backward pass.
+        grid += [(10, 1024, "mlp"), (10, 4096, "mlp")]
     rows = []
     for trials, envs, torso in grid:
         r = measure(trials, envs, torso, args.chunks, args.repeats)

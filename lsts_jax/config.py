@@ -63,6 +63,7 @@ class RunConfig:
     hidden: tuple = field(default=(64, 64))
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
+    shard: bool = True                # shard the trial axis over all devices when >1
     progress: bool = True
 
     def validate(self) -> RunConfig:

@@ -25,15 +25,16 @@ from .config import RunConfig
 from .domain import make_domain
 from .episodes import Plan
 from .methods import METHODS
+from .sharding import place, trial_sharding
 from .spec import compile_spec
 from .student.ppo import Student
 from .teacher.base import ChunkResult, HostPlan
 
 
 def _stack(plans: list[HostPlan]) -> Plan:
-    return Plan(jnp.asarray(np.stack([p.edge_probs for p in plans])),
-                jnp.asarray(np.stack([p.trainable for p in plans])),
-                jnp.asarray(np.array([p.start_node for p in plans], np.int32)))
+    return Plan(np.stack([p.edge_probs for p in plans]),
+                np.stack([p.trainable for p in plans]),
+                np.array([p.start_node for p in plans], np.int32))
 
 
 class Run:
@@ -44,17 +45,23 @@ class Run:
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
-        self.student = Student(self.domain, self.view, cfg.ppo())
+        self.student = Student(self.domain, self.view, cfg.ppo(), method.max_learners)
         seeds = np.random.SeedSequence(cfg.seed).spawn(cfg.trials)
         self.trial_seeds = [int(s.generate_state(1)[0]) for s in seeds]
         self.teachers = [method.make_teacher(self.view, self.compiled, cfg, s)
                          for s in self.trial_seeds]
         keys = jnp.stack([jax.random.PRNGKey(s) for s in self.trial_seeds])
-        self.carry = self.student.init_trials(keys, _stack([t.plan() for t in self.teachers]))
+        self.sharding = trial_sharding(cfg.trials) if cfg.shard else None
+        self.carry = place(self.student.init_trials(keys, self._plans()), self.sharding)
         self.chunk = self.student.compiled_chunk(train=True)
         self.step = 0
         self.curves: list[dict] = []
         self.out = cfg.out_dir
+
+    def _plans(self, which: str = "plan") -> Plan:
+        """The teachers' next plans, stacked on the trial axis and placed like the carry."""
+        plans = _stack([getattr(t, which)() for t in self.teachers])
+        return place(jax.tree.map(jnp.asarray, plans), getattr(self, "sharding", None))
 
     # ------------------------------------------------------------------ checkpoints
     def _ckpt_path(self):
@@ -75,7 +82,7 @@ class Run:
         except (OSError, pickle.UnpicklingError, EOFError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]
-        self.carry = jax.tree.map(jnp.asarray, state["carry"])
+        self.carry = place(jax.tree.map(jnp.asarray, state["carry"]), self.sharding)
         for t, s in zip(self.teachers, state["teachers"]):
             t.load_state_dict(s)
         # metrics.jsonl may hold lines past the checkpoint: keep only those before it
@@ -102,9 +109,8 @@ class Run:
         while not all(t.done for t in self.teachers):
             if stop_after is not None and taken >= stop_after:
                 return False
-            plans = [t.plan() for t in self.teachers]
             edges = [getattr(t, "edge", 0) for t in self.teachers]
-            self.carry, stats = self.chunk(self.carry, _stack(plans))
+            self.carry, stats = self.chunk(self.carry, self._plans())
             self.step += 1
             taken += 1
             records = []
@@ -144,7 +150,7 @@ class Run:
         """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes,
         sampling actions (the policies as trained) or taking the likeliest (`greedy`).
         Returns (success rate per trial, evaluation interactions per trial)."""
-        plan = _stack([t.eval_plan() for t in self.teachers])
+        plan = self._plans("eval_plan")
         carry = jax.tree.map(jnp.copy, self.carry)  # a new plan restarts episodes from S0
         chunk = self.student.compiled_chunk(train=False, greedy=greedy)
         eps = np.zeros(self.cfg.trials)

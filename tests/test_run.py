@@ -1,6 +1,7 @@
 """`python -m lsts_jax.run`: options, run directory, resume, and one-sentence errors."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -96,3 +97,29 @@ def test_config_files(tmp_path):
     (tmp_path / "bad.json").write_text("{")
     with pytest.raises(ConfigError, match="not valid JSON"):
         parse_config(["--config", str(tmp_path / "bad.json")])
+
+
+def test_sharded_trials_match_unsharded(tmp_path):
+    """Under 4 forced host devices, sharding the trial axis changes no number."""
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    args = SMALL[:SMALL.index("--trials")] + ["--trials", "4"] + SMALL[SMALL.index("--seed"):]
+    summaries = []
+    for shard in ("true", "false"):
+        out = tmp_path / shard
+        r = subprocess.run([sys.executable, "-m", "lsts_jax.run", *args, "--method", "lsts",
+                            "--budget", "6e4", "--shard", shard, "--out", str(out)],
+                           capture_output=True, text=True, timeout=600, env=env)
+        assert r.returncode == 0, r.stderr[-2000:]
+        summaries.append(json.loads((out / "summary.json").read_text()))
+    sharded, plain = summaries
+    assert sharded["trials"] == plain["trials"]
+
+
+@pytest.mark.slow
+def test_issue_command_lfs_nine_rooms(tmp_path):
+    """The issue's own command, at its size: LFS on NineRooms, 2 trials, budget 2e5."""
+    r = cli("--domain", "gridworld", "--method", "lfs", "--trials", "2", "--budget", "2e5",
+            "--progress", "false", "--out", str(tmp_path), timeout=1800)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert all(t["interactions"] >= 2e5 or t["converged"] for t in s["trials"])

@@ -99,7 +99,10 @@ class Stats:
 
 
 class Student:
-    def __init__(self, domain, view, config: PPOConfig):
+    def __init__(self, domain, view, config: PPOConfig, max_learners: int | None = None):
+        """`max_learners`: at most how many policies a plan trains at once (1 for LSTS). The
+        update evaluates only those policies' networks (not all K), which is what makes it
+        cheap; a plan training more than `max_learners` policies trains only the first ones."""
         self.domain, self.view, self.cfg = domain, view, config
         self.net = ActorCritic(domain.num_actions, config.torso, tuple(config.hidden))
         self.tx = optax.adam(config.lr, eps=1e-5)
@@ -108,6 +111,7 @@ class Student:
         self.grid_shape = grid.shape
         self.extra_dim = extra.shape[-1] + view.extra_dim
         self.num_policies = view.num_policies
+        self.max_learners = min(max_learners or view.num_policies, view.num_policies)
 
     # ------------------------------------------------------------------ set-up
     def init_params(self, keys):
@@ -207,10 +211,19 @@ class Student:
         g = (ret - mean[pol]) / (std[pol] + 1e-8)
         return g - traj["value"], g
 
-    def _loss(self, params, batch, trainable):
+    def _learner_slots(self, trainable):
+        """(policy ids of up to max_learners trainable policies, the mask of those trained)."""
+        slots = jnp.nonzero(trainable, size=self.max_learners, fill_value=0)[0]
+        return slots, trainable & jnp.zeros(self.num_policies, bool).at[slots].set(True)
+
+    def _loss(self, params, batch, trainable, slots):
         cfg, k = self.cfg, self.num_policies
-        logits, value = apply_selected(self.net, params, batch["grid"], batch["extra"],
-                                       batch["policy"])
+        # Only the trainable policies' networks run: gather them, evaluate, and let autodiff
+        # scatter their gradients back onto the stacked parameters.
+        learner = jnp.argmax(batch["policy"][None, :] == slots[:, None], axis=0)
+        chosen = jax.tree.map(lambda p: p[slots], params)
+        logits, value = apply_selected(self.net, chosen, batch["grid"], batch["extra"],
+                                       learner)
         logp_all = jax.nn.log_softmax(logits)
         logp = logp_all[jnp.arange(logits.shape[0]), batch["action"]]
         mask = trainable[batch["policy"]]
@@ -228,6 +241,7 @@ class Student:
 
     def update(self, params, opt_state, traj, last_slots, trainable, key):
         cfg = self.cfg
+        slots, trainable = self._learner_slots(trainable)
         adv, target = self._targets(params, traj, last_slots)
         size = cfg.rollout_len * cfg.num_envs
         flat = {name: traj[name].reshape((size,) + traj[name].shape[2:])
@@ -237,7 +251,7 @@ class Student:
         def minibatch(c, idx):
             params, opt_state = c
             batch = jax.tree.map(lambda x: x[idx], flat)
-            grads = jax.grad(self._loss)(params, batch, trainable)
+            grads = jax.grad(self._loss)(params, batch, trainable, slots)
             grads = _clip_per_policy(grads, cfg.max_grad_norm)
             updates, new_opt = jax.vmap(self.tx.update)(grads, opt_state, params)
             new_params = optax.apply_updates(params, updates)
