@@ -104,6 +104,7 @@ class Run:
     def train(self, stop_after: int | None = None):
         """Teacher steps until every trial is done (or `stop_after` steps, for tests)."""
         cfg = self.cfg
+        os.makedirs(self.out, exist_ok=True)
         metrics = os.path.join(self.out, "metrics.jsonl")
         t0, taken = time.time(), 0
         while not all(t.done for t in self.teachers):
@@ -146,13 +147,13 @@ class Run:
         print(line[:200], end="", file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, greedy: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self) -> tuple[np.ndarray, np.ndarray]:
         """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes,
-        sampling actions (the policies as trained) or taking the likeliest (`greedy`).
-        Returns (success rate per trial, evaluation interactions per trial)."""
+        sampling actions as in training (argmax policies can loop forever on a no-op in these
+        deterministic grids). Returns (success rate, evaluation interactions) per trial."""
         plan = self._plans("eval_plan")
         carry = jax.tree.map(jnp.copy, self.carry)  # a new plan restarts episodes from S0
-        chunk = self.student.compiled_chunk(train=False, greedy=greedy)
+        chunk = self.student.compiled_chunk(train=False)
         eps = np.zeros(self.cfg.trials)
         wins = np.zeros(self.cfg.trials)
         steps = np.zeros(self.cfg.trials)
@@ -167,7 +168,6 @@ class Run:
     # ------------------------------------------------------------------ files
     def write_outputs(self):
         success, eval_steps = self.evaluate()
-        greedy, greedy_steps = self.evaluate(greedy=True)
         cfg = self.cfg
         trials = []
         for i, t in enumerate(self.teachers):
@@ -175,8 +175,7 @@ class Run:
             trials.append({"seed": self.trial_seeds[i], "converged": bool(t.converged),
                            "interactions": int(t.interactions),
                            "final_success": float(success[i]),
-                           "final_success_greedy": float(greedy[i]),
-                           "eval_interactions": int(eval_steps[i] + greedy_steps[i]),
+                           "eval_interactions": int(eval_steps[i]),
                            "path": s.get("path", []),
                            **{k: v for k, v in s.items()
                               if k not in ("converged", "interactions", "path")}})
@@ -193,9 +192,7 @@ class Run:
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
                    "final_success_mean": float(fs.mean()), "final_success_sd": float(fs.std()),
-                   "final_success_greedy_mean": float(np.mean([t["final_success_greedy"]
-                                                               for t in trials])),
-                   "eval_interactions_mean": float((eval_steps + greedy_steps).mean())}
+                   "eval_interactions_mean": float(eval_steps.mean())}
         runio.write_json(os.path.join(self.out, "summary.json"), summary)
         self._write_curves()
         self._plots(summary)

@@ -150,13 +150,13 @@ class Student:
             [extra.astype(jnp.float32), self.view.extra(slot)], -1)
 
     # ------------------------------------------------------------------ rollout
-    def _env_step(self, params, plan: Plan, memory, slots, key, greedy=False):
+    def _env_step(self, params, plan: Plan, memory, slots, key):
         k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
         n = self.cfg.num_envs
         grid, extra = jax.vmap(self.features)(slots)
         pol = jax.vmap(self.view.policy)(slots)
         logits, value = apply_selected(self.net, params, grid, extra, pol)
-        action = (jnp.argmax(logits, -1) if greedy else jax.random.categorical(k_act, logits))
+        action = jax.random.categorical(k_act, logits)
         logp = jax.nn.log_softmax(logits)[jnp.arange(n), action]
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
                                                        slots.env_state, action)
@@ -173,10 +173,10 @@ class Student:
                      episode_done=done, episode_success=info.episode_success)
         return memory, nxt, trans
 
-    def rollout(self, params, plan, memory, slots, key, greedy=False):
+    def rollout(self, params, plan, memory, slots, key):
         def body(c, k):
             memory, slots = c
-            memory, slots, trans = self._env_step(params, plan, memory, slots, k, greedy)
+            memory, slots, trans = self._env_step(params, plan, memory, slots, k)
             return (memory, slots), trans
         (memory, slots), traj = jax.lax.scan(body, (memory, slots),
                                              jax.random.split(key, self.cfg.rollout_len))
@@ -269,14 +269,14 @@ class Student:
         return params, opt_state
 
     # ------------------------------------------------------------------ the chunk
-    def train_chunk(self, carry: Carry, plan: Plan, train: bool = True, greedy: bool = False):
-        """One chunk; `train=False` only acts (evaluation), `greedy` takes the likeliest action."""
+    def train_chunk(self, carry: Carry, plan: Plan, train: bool = True):
+        """One chunk of rollouts and updates; `train=False` only acts (evaluation)."""
         k = self.num_policies
         carry = self.restart_if_replanned(carry, plan)
 
         def one_update(c, _):
             key, k_roll, k_upd = jax.random.split(c.key, 3)
-            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll, greedy)
+            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll)
             if train:
                 params, opt_state = self.update(c.params, c.opt_state, traj, slots,
                                                 plan.trainable, k_upd)
@@ -313,10 +313,9 @@ class Student:
             return jax.vmap(self.init)(k_rest, plans, self.init_params(k_par))
         return jax.jit(go)(keys, plans)
 
-    def compiled_chunk(self, train: bool = True, greedy: bool = False):
-        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, flags)."""
-        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train, greedy)),
-                       donate_argnums=0)
+    def compiled_chunk(self, train: bool = True):
+        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
+        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)), donate_argnums=0)
 
 
 def _per_policy_moments(x, policy, mask, k):
