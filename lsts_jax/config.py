@@ -14,6 +14,9 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
+from .student.ppo import PPOConfig
+
+_PPO = PPOConfig()
 RESET_MODES = ("chain", "reached", "teleport")
 
 
@@ -45,22 +48,22 @@ class RunConfig:
     signal: str = "return"            # return (paper) | progress (authors' code)
     sampler: str = "epsilon"          # epsilon-greedy | thompson
     eval_episodes: int = 200          # final evaluation of the chained policies from S0
-    # student (PPO)
-    num_envs: int = 16
-    rollout_len: int = 128
-    chunk_updates: int = 1            # x = chunk_updates * rollout_len * num_envs
-    epochs: int = 4
-    minibatches: int = 4
-    lr: float = 2.5e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip: float = 0.2
-    vf_coef: float = 0.5
-    ent_coef: float = 0.01
-    max_grad_norm: float = 0.5
-    advantage: str = "gae"
-    torso: str = "mlp"
-    hidden: tuple = field(default=(64, 64))
+    # student (PPO): defaults are PPOConfig's (student/ppo.py says where each comes from)
+    num_envs: int = _PPO.num_envs
+    rollout_len: int = _PPO.rollout_len
+    chunk_updates: int = _PPO.updates_per_chunk   # x = chunk_updates * rollout_len * num_envs
+    epochs: int = _PPO.epochs
+    minibatches: int = _PPO.minibatches
+    lr: float = _PPO.lr
+    gamma: float = _PPO.gamma
+    gae_lambda: float = _PPO.gae_lambda
+    clip: float = _PPO.clip
+    vf_coef: float = _PPO.vf_coef
+    ent_coef: float = _PPO.ent_coef
+    max_grad_norm: float = _PPO.max_grad_norm
+    advantage: str = _PPO.advantage
+    torso: str = _PPO.torso
+    hidden: tuple = field(default=_PPO.hidden)
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
     shard: bool = True                # shard the trial axis over all devices when >1
@@ -110,15 +113,11 @@ class RunConfig:
     def chunk_interactions(self) -> int:
         return self.chunk_updates * self.rollout_len * self.num_envs
 
-    def ppo(self):
-        from .student.ppo import PPOConfig
-        return PPOConfig(num_envs=self.num_envs, rollout_len=self.rollout_len,
-                         updates_per_chunk=self.chunk_updates, epochs=self.epochs,
-                         minibatches=self.minibatches, lr=self.lr, gamma=self.gamma,
-                         gae_lambda=self.gae_lambda, clip=self.clip, vf_coef=self.vf_coef,
-                         ent_coef=self.ent_coef, max_grad_norm=self.max_grad_norm,
-                         advantage=self.advantage, torso=self.torso,
-                         hidden=tuple(int(h) for h in self.hidden), window=self.window)
+    def ppo(self) -> PPOConfig:
+        same = ({f.name for f in fields(PPOConfig)} & {f.name for f in fields(RunConfig)}) - {"hidden"}
+        return PPOConfig(**{name: getattr(self, name) for name in same},
+                         updates_per_chunk=self.chunk_updates,
+                         hidden=tuple(int(h) for h in self.hidden))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -307,23 +307,21 @@ def atomic_savefig(fig, path: str) -> None:
         raise
 
 
-def _prune_and_number(raw: _Raw) -> AbstractGraph:
-    fwd = {0}
-    queue = deque([0])
+def _reachable(starts, pairs) -> set[int]:
+    """BFS closure of `starts` along directed (from, to) `pairs`."""
+    seen, queue = set(starts), deque(starts)
     while queue:
         q = queue.popleft()
-        for e in raw.edges:
-            if e.src == q and e.dst not in fwd:
-                fwd.add(e.dst)
-                queue.append(e.dst)
-    bwd = set(raw.loops)
-    queue = deque(bwd)
-    while queue:
-        p = queue.popleft()
-        for e in raw.edges:
-            if e.dst == p and e.src not in bwd:
-                bwd.add(e.src)
-                queue.append(e.src)
+        for a, b in pairs:
+            if a == q and b not in seen:
+                seen.add(b)
+                queue.append(b)
+    return seen
+
+
+def _prune_and_number(raw: _Raw) -> AbstractGraph:
+    fwd = _reachable([0], [(e.src, e.dst) for e in raw.edges])
+    bwd = _reachable(list(raw.loops), [(e.dst, e.src) for e in raw.edges])
     keep = fwd & bwd
     edges = [e for e in raw.edges if e.src in keep and e.dst in keep]
     if 0 not in keep:
