@@ -73,8 +73,9 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     grid = [(1, 16, "mlp"), (1, 64, "mlp"), (1, 256, "mlp"),
-            (10, 16, "mlp"), (10, 64, "mlp"), (10, 256, "mlp"), (1, 64, "cnn")]
+            (10, 16, "mlp"), (10, 64, "mlp"), (10, 256, "mlp")]
     if args.gpu:
+        grid.append((1, 64, "cnn"))  # on CPUs XLA's convolutions are far too slow to matter
         # (10, 1024, "cnn") is left out: on the H100 (jax 0.11.2) XLA's autotuner hit
         # CUDA_ERROR_ILLEGAL_ADDRESS compiling the vmapped convolutions' backward pass.
         grid += [(10, 1024, "mlp"), (10, 4096, "mlp")]
