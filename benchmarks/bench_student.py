@@ -90,7 +90,7 @@ def main():
     for r in rows:
         r["ratio_to_1x16_mlp"] = r["interactions_per_s"] / base
         r["ratio_to_authors_1.1k"] = r["interactions_per_s"] / AUTHORS_CPU
-    print(f"\n| trials | envs | network | interactions/s | x (1x16 mlp) | x authors' 1.1k | compile s |")
+    print("\n| trials | envs | network | interactions/s | x (1x16 mlp) | x authors' 1.1k | compile s |")
     print("|---:|---:|---|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['trials']} | {r['envs_per_trial']} | {r['network']} | "

@@ -14,10 +14,10 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
+from .episodes import RESET_MODES
 from .student.ppo import PPOConfig
 
 _PPO = PPOConfig()
-RESET_MODES = ("chain", "reached", "teleport")
 
 
 class ConfigError(ValueError):

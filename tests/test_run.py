@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from lsts_jax.config import ConfigError, parse_config
-from lsts_jax.trainer import Run, run
+from lsts_jax.trainer import Run
 
 SMALL = ["--domain", "gridworld", "--map", "key_corridor", "--trials", "2", "--seed", "0",
          "--num-envs", "8", "--rollout-len", "64", "--minibatches", "2", "--lr", "1e-3",

@@ -4,7 +4,6 @@ import json
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import pytest
 
 from lsts_jax.spec import (achieve, any_order, compile_graph, compile_reward_machine,
