@@ -12,9 +12,9 @@ from importlib import metadata
 import numpy as np
 
 
-def _atomic_bytes(path: str, data: bytes) -> None:
+def write_bytes(path: str, data: bytes) -> None:
+    """Write `path` so that it is either absent or complete (temp file, fsync, rename)."""
     directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -28,14 +28,19 @@ def _atomic_bytes(path: str, data: bytes) -> None:
         raise
 
 
+def _in_dir(path: str) -> str:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    return path
+
+
 def write_json(path: str, obj) -> None:
-    _atomic_bytes(path, (json.dumps(obj, indent=2, default=_plain) + "\n").encode())
+    write_bytes(_in_dir(path), (json.dumps(obj, indent=2, default=_plain) + "\n").encode())
 
 
 def write_npz(path: str, **arrays) -> None:
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    _atomic_bytes(path, buf.getvalue())
+    write_bytes(_in_dir(path), buf.getvalue())
 
 
 def append_jsonl(path: str, records) -> None:

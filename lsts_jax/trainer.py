@@ -11,6 +11,7 @@ as an uninterrupted run.
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import sys
@@ -28,7 +29,7 @@ from .methods import METHODS
 from .sharding import place, trial_sharding
 from .spec import compile_spec
 from .student.ppo import Student
-from .teacher.base import ChunkResult, HostPlan
+from .teacher.base import ChunkResult, HostPlan, window_rate
 
 
 def _stack(plans: list[HostPlan]) -> Plan:
@@ -61,7 +62,7 @@ class Run:
     def _plans(self, which: str = "plan") -> Plan:
         """The teachers' next plans, stacked on the trial axis and placed like the carry."""
         plans = _stack([getattr(t, which)() for t in self.teachers])
-        return place(jax.tree.map(jnp.asarray, plans), getattr(self, "sharding", None))
+        return place(jax.tree.map(jnp.asarray, plans), self.sharding)
 
     # ------------------------------------------------------------------ checkpoints
     def _ckpt_path(self):
@@ -72,7 +73,7 @@ class Run:
                  "teachers": [t.state_dict() for t in self.teachers], "curves": self.curves,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
-        runio._atomic_bytes(self._ckpt_path(), pickle.dumps(state))
+        runio.write_bytes(self._ckpt_path(), pickle.dumps(state))
 
     def load_checkpoint(self, run_dir: str):
         path = os.path.join(run_dir, "checkpoints", "last.pkl")
@@ -89,9 +90,8 @@ class Run:
         metrics = os.path.join(self.out, "metrics.jsonl")
         if os.path.exists(metrics):
             lines = [ln for ln in open(metrics) if ln.strip()]
-            import json
             kept = [ln for ln in lines if json.loads(ln)["step"] <= self.step]
-            runio._atomic_bytes(metrics, "".join(kept).encode())
+            runio.write_bytes(metrics, "".join(kept).encode())
 
     # ------------------------------------------------------------------ the loop
     def _results(self, stats, carry) -> list[ChunkResult]:
@@ -119,8 +119,8 @@ class Run:
                 if t.done:
                     continue
                 t.observe(r)
-                rates = [float(r.window[k, :min(int(r.window_count[k]), cfg.window)].mean())
-                         if r.window_count[k] else 0.0 for k in range(self.view.num_policies)]
+                rates = [window_rate(r, k, cfg.window)[0]
+                         for k in range(self.view.num_policies)]
                 rec = {"step": self.step, "trial": i, "edge": int(edges[i]),
                        "interactions": t.interactions, "success": rates,
                        "episode_success": r.episode_successes / max(r.episodes, 1.0),

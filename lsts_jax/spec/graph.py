@@ -33,8 +33,7 @@ trace semantics of the spec (tests/test_spec_properties.py).
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -295,16 +294,12 @@ class AbstractGraph:
 
 
 def atomic_savefig(fig, path: str) -> None:
-    """Save a matplotlib figure so that `path` is either absent or complete."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".png", prefix=".tmp-")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    """Save a matplotlib figure as PNG so that `path` is either absent or complete."""
+    from ..runio import write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    write_bytes(path, buf.getvalue())
 
 
 def _reachable(starts, pairs) -> set[int]:
