@@ -14,9 +14,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .domain import Domain, register
-from .envs.gridworld import make as make_grid
-from .envs.gridworld import objects as O
+from ..domain import Domain, register
+from ..envs.gridworld import make as make_grid
+from ..envs.gridworld import objects as O
 
 NINE_ROOMS_SPEC = ("((achieve hard_key or achieve easy_key) ; achieve door_open ; "
                    "achieve goal) ensuring !lava")

@@ -1,0 +1,9 @@
+"""Built-in domains, one module each; importing this package registers them all.
+
+Each module turns one environment into a `lsts_jax.domain.Domain` (predicates, network features,
+default spec, optional hand-placed starts) under a registry name. A module whose environment
+needs an optional dependency (MuJoCo for Panda) imports it inside its factory, so that the
+registry itself always imports.
+"""
+
+from . import gridworld  # noqa: F401
