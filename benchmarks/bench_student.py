@@ -36,7 +36,7 @@ def measure(trials, envs, torso, chunks, repeats, rollout_len=128):
     compiled = compile_spec(domain.spec, domain.predicates)
     view = GraphView(domain, compiled, allocated=100, reset_mode="chain")
     cfg = PPOConfig(num_envs=envs, rollout_len=rollout_len, updates_per_chunk=1, torso=torso)
-    student = Student(domain, view, cfg, max_learners=1)
+    student = Student(domain, view, cfg, max_learners=1, max_acting=compiled.graph.depth)
     easy = [i for i, e in enumerate(compiled.graph.edges) if str(e.reach).startswith("easy")][0]
     probs = np.zeros((view.num_nodes, view.num_policies), np.float32)
     probs[0, easy] = 1.0

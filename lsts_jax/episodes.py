@@ -22,8 +22,9 @@ reward on acceptance (same formula with the whole horizon), failure on the rejec
 terminal hazard or the horizon. The machine state can be appended to the observation and can
 select the policy (QRM's policy bank).
 
-Both views expose the same three functions used by the Student's rollout: ``reset`` (a fresh
-slot), ``policy`` (which of the K policies acts) and ``after_step`` (reward, segment end, episode
+Both views expose the same four functions used by the Student's rollout: ``reset`` (a fresh
+slot), ``policy`` (which of the K policies acts), ``acting`` (which policies a plan can make
+act, so that only their networks run) and ``after_step`` (reward, segment end, episode
 end, statistics) so one PPO serves every method.
 """
 
@@ -145,6 +146,10 @@ class GraphView:
     def policy(self, slot: Slot):
         return jnp.maximum(slot.edge, 0)
 
+    def acting(self, plan: Plan):
+        """bool[K]: the edges an episode can follow under `plan` (drawn from its rows)."""
+        return plan.edge_probs.max(0) > 0
+
     def extra(self, slot: Slot):
         return jnp.zeros((0,), jnp.float32)
 
@@ -217,6 +222,10 @@ class MachineView:
 
     def policy(self, slot: Slot):
         return self._policy_of(slot.node)
+
+    def acting(self, plan: Plan):
+        """bool[K]: every policy may act (the machine state picks it)."""
+        return jnp.ones(self.num_policies, bool)
 
     def extra(self, slot: Slot):
         if not self.machine_in_obs:

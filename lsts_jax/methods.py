@@ -21,6 +21,8 @@ class Method:
     make_view: Callable      # (domain, compiled, cfg) -> view
     make_teacher: Callable   # (view, compiled, cfg, trial_seed) -> Teacher
     max_learners: int | None = None   # policies trained at once (None: all); LSTS trains one
+    # policies acting in one plan, from the graph (None: all); LSTS: a route plus its learner
+    max_acting: Callable | None = None
 
 
 def _graph_view(domain, compiled, cfg):
@@ -42,7 +44,8 @@ def _single_teacher(view, compiled, cfg, seed):
 
 METHODS = {
     "lsts": Method("lsts", "LSTS: teacher-sampled sub-tasks of the abstract graph (paper)",
-                   _graph_view, _lsts_teacher(False), max_learners=1),
+                   _graph_view, _lsts_teacher(False), max_learners=1,
+                   max_acting=lambda graph: graph.depth),
     "lsts_ct": Method("lsts_ct", "LSTS^ct: LSTS continuing past the learner's node",
                       _graph_view, _lsts_teacher(True)),
     "lfs": Method("lfs", "learning from scratch on the whole task, reward-machine state in obs",

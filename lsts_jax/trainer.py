@@ -46,7 +46,8 @@ class Run:
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
-        self.student = Student(self.domain, self.view, cfg.ppo(), method.max_learners)
+        self.student = Student(self.domain, self.view, cfg.ppo(), method.max_learners,
+                               method.max_acting and method.max_acting(self.compiled.graph))
         seeds = np.random.SeedSequence(cfg.seed).spawn(cfg.trials)
         self.trial_seeds = [int(s.generate_state(1)[0]) for s in seeds]
         self.teachers = [method.make_teacher(self.view, self.compiled, cfg, s)
@@ -62,6 +63,7 @@ class Run:
     def _plans(self, which: str = "plan") -> Plan:
         """The teachers' next plans, stacked on the trial axis and placed like the carry."""
         plans = _stack([getattr(t, which)() for t in self.teachers])
+        self.student.check_plans(plans)
         return place(jax.tree.map(jnp.asarray, plans), self.sharding)
 
     # ------------------------------------------------------------------ checkpoints

@@ -205,6 +205,14 @@ class AbstractGraph:
             count[q] = int(q in self.final) + sum(count[d] for d in self.successors(q))
         return count[self.initial]
 
+    @cached_property
+    def depth(self) -> int:
+        """Edges on the longest path from q0: the most policies one episode can chain."""
+        longest = [0] * self.num_nodes
+        for q in reversed(range(self.num_nodes)):  # topological numbering: successors are larger
+            longest[q] = max((1 + longest[d] for d in self.successors(q)), default=0)
+        return longest[self.initial]
+
     # -- semantics
     def accepts(self, trace: Sequence[Mapping[str, bool]]) -> bool:
         """Does some q0 -> F path cover a prefix of `trace` (see the module docstring)?"""

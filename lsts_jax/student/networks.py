@@ -1,10 +1,11 @@
 """Actor-critic networks, stacked along a leading policy axis.
 
 Every method keeps its policies (one per sub-task edge, per reward-machine state, or a single
-one) as one pytree whose leaves carry a leading axis of size K. A forward pass evaluates all K
-policies on the batch and selects each sample's own policy: at the sizes used here (K <= ~33,
-small networks) that is cheaper than gathering per-sample weights, keeps one compiled program for
-any choice of learner, and makes the per-policy masked update a plain `where` on the K axis.
+one) as one pytree whose leaves carry a leading axis of size K. A forward pass evaluates only the
+policies that can act (or train), at most a static number M of them, on the whole batch and
+selects each sample's own policy with a membership matrix: at the sizes used here (K <= ~33, small networks) that is cheaper than
+gathering per-sample weights, keeps one compiled program for any choice of learner, and makes
+the per-policy masked update a plain `where` on the K axis.
 
 Two torsos:
 * ``mlp``: flatten -> Dense(h) -> tanh -> Dense(h) -> tanh (the fast one on CPUs; 64x64 default);
@@ -89,8 +90,15 @@ def init_stacked(net: ActorCritic, keys, grid_shape, extra_dim: int):
     return jax.vmap(lambda k: net.init(k, grid, extra))(keys)
 
 
-def apply_selected(net: ActorCritic, params, grid, extra, policy):
-    """logits[B, A], value[B] of each sample under its own policy (`policy` int[B])."""
+def membership(ids, valid, policy):
+    """float[M, B]: 1 where sample b acts with network m, i.e. policy[b] == ids[m] and slot m
+    is in use (`valid[m]`). Selecting by this matrix instead of gathering or scattering along
+    the sample axis keeps forward and backward passes dense: XLA's CPU scatters are slow."""
+    return ((policy[None, :] == ids[:, None]) & valid[:, None]).astype(jnp.float32)
+
+
+def apply_members(net: ActorCritic, params, grid, extra, member):
+    """logits[B, A], value[B] of each sample under its own network, for the M stacked networks
+    `params` (leaves [M, ...]) and `member` float[M, B] (a sample of no network gets zeros)."""
     logits, value = jax.vmap(net.apply, in_axes=(0, None, None))(params, grid, extra)
-    b = jnp.arange(grid.shape[0])
-    return logits[policy, b], value[policy, b]
+    return jnp.einsum("mb,mba->ba", member, logits), jnp.einsum("mb,mb->b", member, value)

@@ -27,11 +27,12 @@ from dataclasses import asdict, dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from flax import struct
 
 from ..episodes import Plan, ring_push
-from .networks import ActorCritic, apply_selected, init_stacked
+from .networks import ActorCritic, apply_members, init_stacked, membership
 
 ADVANTAGES = ("gae", "mc")
 
@@ -99,10 +100,14 @@ class Stats:
 
 
 class Student:
-    def __init__(self, domain, view, config: PPOConfig, max_learners: int | None = None):
-        """`max_learners`: at most how many policies a plan trains at once (1 for LSTS). The
-        update evaluates only those policies' networks (not all K), which is what makes it
-        cheap; a plan training more than `max_learners` policies trains only the first ones."""
+    def __init__(self, domain, view, config: PPOConfig, max_learners: int | None = None,
+                 max_acting: int | None = None):
+        """`max_learners`: at most how many policies a plan trains at once (1 for LSTS);
+        `max_acting`: at most how many can act in one plan (for LSTS the graph's depth: a route
+        plus its learner edge). Rollouts evaluate only the acting policies' networks and the
+        update only the learners', which is what makes both cheap when K is large. A plan
+        training more than `max_learners` policies trains only the first ones; a plan with more
+        than `max_acting` acting policies is refused (`check_plans`)."""
         self.domain, self.view, self.cfg = domain, view, config
         self.net = ActorCritic(domain.num_actions, config.torso, tuple(config.hidden))
         self.tx = optax.adam(config.lr, eps=1e-5)
@@ -112,6 +117,7 @@ class Student:
         self.extra_dim = extra.shape[-1] + view.extra_dim
         self.num_policies = view.num_policies
         self.max_learners = min(max_learners or view.num_policies, view.num_policies)
+        self.max_acting = min(max_acting or view.num_policies, view.num_policies)
 
     # ------------------------------------------------------------------ set-up
     def init_params(self, keys):
@@ -150,12 +156,31 @@ class Student:
             [extra.astype(jnp.float32), self.view.extra(slot)], -1)
 
     # ------------------------------------------------------------------ rollout
-    def _env_step(self, params, plan: Plan, memory, slots, key):
-        k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
-        n = self.cfg.num_envs
+    def check_plans(self, plans: Plan) -> None:
+        """Refuse plans (a leading trial axis) that let more than `max_acting` policies act:
+        their extra policies would act with a zero network, silently."""
+        most = int(np.asarray(jax.vmap(self.view.acting)(plans)).sum(-1).max())
+        if most > self.max_acting:
+            raise RuntimeError(f"a plan lets {most} policies act, more than this method's "
+                               f"max_acting={self.max_acting}")
+
+    def _acting(self, params, plan: Plan):
+        """(the networks of the policies that can act under `plan`, their ids, slots in use)."""
+        ids, valid = _first_true(self.view.acting(plan), self.max_acting)
+        return jax.tree.map(lambda p: p[ids], params), ids, valid
+
+    def _act(self, acting, slots):
+        """Network input, acting policy, logits and value of a batch of slots."""
+        params, ids, valid = acting
         grid, extra = jax.vmap(self.features)(slots)
         pol = jax.vmap(self.view.policy)(slots)
-        logits, value = apply_selected(self.net, params, grid, extra, pol)
+        logits, value = apply_members(self.net, params, grid, extra, membership(ids, valid, pol))
+        return grid, extra, pol, logits, value
+
+    def _env_step(self, acting, plan: Plan, memory, slots, key):
+        k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
+        n = self.cfg.num_envs
+        grid, extra, pol, logits, value = self._act(acting, slots)
         action = jax.random.categorical(k_act, logits)
         logp = jax.nn.log_softmax(logits)[jnp.arange(n), action]
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
@@ -174,21 +199,21 @@ class Student:
         return memory, nxt, trans
 
     def rollout(self, params, plan, memory, slots, key):
+        acting = self._acting(params, plan)
+
         def body(c, k):
             memory, slots = c
-            memory, slots, trans = self._env_step(params, plan, memory, slots, k)
+            memory, slots, trans = self._env_step(acting, plan, memory, slots, k)
             return (memory, slots), trans
         (memory, slots), traj = jax.lax.scan(body, (memory, slots),
                                              jax.random.split(key, self.cfg.rollout_len))
         return memory, slots, traj
 
     # ------------------------------------------------------------------ update
-    def _targets(self, params, traj, last_slots):
+    def _targets(self, params, plan, traj, last_slots):
         """Advantages and value targets ([T, B]); segments end at `done` (no bootstrap)."""
         cfg = self.cfg
-        grid, extra = jax.vmap(self.features)(last_slots)
-        pol = jax.vmap(self.view.policy)(last_slots)
-        _, last_value = apply_selected(self.net, params, grid, extra, pol)
+        last_value = self._act(self._acting(params, plan), last_slots)[-1]
         notdone = 1.0 - traj["done"].astype(jnp.float32)
         lam = cfg.gae_lambda if cfg.advantage == "gae" else 1.0
 
@@ -211,38 +236,38 @@ class Student:
         g = (ret - mean[pol]) / (std[pol] + 1e-8)
         return g - traj["value"], g
 
-    def _learner_slots(self, trainable):
-        """(policy ids of up to max_learners trainable policies, the mask of those trained)."""
-        slots = jnp.nonzero(trainable, size=self.max_learners, fill_value=0)[0]
-        return slots, trainable & jnp.zeros(self.num_policies, bool).at[slots].set(True)
+    def _learners(self, trainable):
+        """(ids of up to max_learners trainable policies, which of those slots are in use, the
+        mask of the policies actually trained)."""
+        ids, valid = _first_true(trainable, self.max_learners)
+        return ids, valid, jnp.zeros(self.num_policies, bool).at[ids].max(valid)
 
-    def _loss(self, params, batch, trainable, slots):
-        cfg, k = self.cfg, self.num_policies
-        # Only the trainable policies' networks run: gather them, evaluate, and let autodiff
-        # scatter their gradients back onto the stacked parameters.
-        learner = jnp.argmax(batch["policy"][None, :] == slots[:, None], axis=0)
-        chosen = jax.tree.map(lambda p: p[slots], params)
-        logits, value = apply_selected(self.net, chosen, batch["grid"], batch["extra"],
-                                       learner)
+    def _loss(self, params, batch, ids, valid):
+        cfg = self.cfg
+        # Only the learners' networks run: gather them, evaluate, and let autodiff scatter
+        # their gradients back onto the stacked parameters. member[m, b]: sample b is learner
+        # m's; every per-learner statistic is a masked sum over the sample axis.
+        member = membership(ids, valid, batch["policy"])
+        count = jnp.maximum(member.sum(1), 1.0)
+        chosen = jax.tree.map(lambda p: p[ids], params)
+        logits, value = apply_members(self.net, chosen, batch["grid"], batch["extra"], member)
         logp_all = jax.nn.log_softmax(logits)
-        logp = logp_all[jnp.arange(logits.shape[0]), batch["action"]]
-        mask = trainable[batch["policy"]]
-        mean, std = _per_policy_moments(batch["adv"], batch["policy"], mask, k)
-        adv = (batch["adv"] - mean[batch["policy"]]) / (std[batch["policy"]] + 1e-8)
+        logp = jnp.take_along_axis(logp_all, batch["action"][:, None], -1)[:, 0]
+        mean = (member * batch["adv"]).sum(1) / count
+        std = jnp.sqrt((member * (batch["adv"] - mean[:, None]) ** 2).sum(1) / count)
+        adv = ((batch["adv"] - mean[:, None]) / (std[:, None] + 1e-8) * member).sum(0)
         ratio = jnp.exp(logp - batch["logp"])
         pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip, 1 + cfg.clip) * adv)
         v_clip = batch["value"] + jnp.clip(value - batch["value"], -cfg.clip, cfg.clip)
         vf = 0.5 * jnp.maximum((value - batch["target"]) ** 2, (v_clip - batch["target"]) ** 2)
         ent = -(jnp.exp(logp_all) * logp_all).sum(-1)
         per_sample = pg + cfg.vf_coef * vf - cfg.ent_coef * ent
-        count = jax.ops.segment_sum(mask.astype(jnp.float32), batch["policy"], k)
-        weight = mask / jnp.maximum(count[batch["policy"]], 1.0)
-        return jnp.sum(weight * per_sample)
+        return jnp.sum(member * per_sample / count[:, None])
 
-    def update(self, params, opt_state, traj, last_slots, trainable, key):
+    def update(self, params, opt_state, traj, last_slots, plan: Plan, key):
         cfg = self.cfg
-        slots, trainable = self._learner_slots(trainable)
-        adv, target = self._targets(params, traj, last_slots)
+        ids, valid, trainable = self._learners(plan.trainable)
+        adv, target = self._targets(params, plan, traj, last_slots)
         size = cfg.rollout_len * cfg.num_envs
         flat = {name: traj[name].reshape((size,) + traj[name].shape[2:])
                 for name in ("grid", "extra", "policy", "action", "logp", "value")}
@@ -251,7 +276,7 @@ class Student:
         def minibatch(c, idx):
             params, opt_state = c
             batch = jax.tree.map(lambda x: x[idx], flat)
-            grads = jax.grad(self._loss)(params, batch, trainable, slots)
+            grads = jax.grad(self._loss)(params, batch, ids, valid)
             grads = _clip_per_policy(grads, cfg.max_grad_norm)
             updates, new_opt = jax.vmap(self.tx.update)(grads, opt_state, params)
             new_params = optax.apply_updates(params, updates)
@@ -278,8 +303,8 @@ class Student:
             key, k_roll, k_upd = jax.random.split(c.key, 3)
             memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll)
             if train:
-                params, opt_state = self.update(c.params, c.opt_state, traj, slots,
-                                                plan.trainable, k_upd)
+                params, opt_state = self.update(c.params, c.opt_state, traj, slots, plan,
+                                                k_upd)
             else:
                 params, opt_state = c.params, c.opt_state
             pol = traj["policy"].reshape(-1)
@@ -316,6 +341,12 @@ class Student:
     def compiled_chunk(self, train: bool = True):
         """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
         return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)), donate_argnums=0)
+
+
+def _first_true(mask, size):
+    """(the first `size` indices where `mask` holds, padded with 0; which of them are real)."""
+    ids = jnp.nonzero(mask, size=size, fill_value=0)[0]
+    return ids, jnp.arange(size) < mask.sum()
 
 
 def _per_policy_moments(x, policy, mask, k):
