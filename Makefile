@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts bench-turtlebot-env clean
 
 install: $(STAMP)
 
@@ -34,6 +34,9 @@ bench-student: $(STAMP)
 
 bench-lsts: $(STAMP)
 	$(PY) benchmarks/bench_lsts.py
+
+bench-turtlebot-env: $(STAMP)
+	$(PY) -m benchmarks.bench_turtlebot_env
 
 clean:
 	rm -rf .venv build dist *.egg-info

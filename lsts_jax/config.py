@@ -67,6 +67,7 @@ class RunConfig:
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
     shard: bool = True                # shard the trial axis over all devices when >1
+    compact: bool = True              # drop finished trials from the running batch (halvings)
     progress: bool = True
 
     def validate(self) -> RunConfig:

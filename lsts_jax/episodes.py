@@ -73,6 +73,16 @@ class StepInfo:
     episode_success: jax.Array  # the episode reached a node with no further edge / acceptance
 
 
+def draw(key, weights):
+    """Index drawn with probability proportional to the non-negative `weights` (last axis), by
+    inverting the cumulative sum with one uniform per draw. jax.random.categorical's Gumbel
+    trick needs a random number per category, which made the draws of actions and edges a
+    fifth of a CPU rollout step; all-zero weights give index 0."""
+    cdf = jnp.cumsum(weights, -1)
+    u = jax.random.uniform(key, weights.shape[:-1] + (1,)) * cdf[..., -1:]
+    return jnp.minimum(jnp.sum(cdf <= u, -1), weights.shape[-1] - 1).astype(jnp.int32)
+
+
 def ring_push(buf, head, keys, mask, values, num_keys):
     """Append values[b] (where mask[b]) to ring buffer row keys[b]; buf leaves are [N, W, ...].
 
@@ -117,8 +127,7 @@ class GraphView:
 
     def _draw_edge(self, key, plan: Plan, node):
         probs = plan.edge_probs[node]
-        edge = jax.random.categorical(key, jnp.log(probs + 1e-30))
-        return jnp.where(probs.sum() > 0, edge, -1).astype(jnp.int32)
+        return jnp.where(probs.sum() > 0, draw(key, probs), -1)
 
     def reset(self, key, plan: Plan, memory) -> Slot:
         k_env, k_edge, k_buf, k_tp = jax.random.split(key, 4)
@@ -149,6 +158,10 @@ class GraphView:
     def acting(self, plan: Plan):
         """bool[K]: the edges an episode can follow under `plan` (drawn from its rows)."""
         return plan.edge_probs.max(0) > 0
+
+    def policy_name(self, k: int) -> str:
+        e = self.graph.edges[k]
+        return f"{e.src}->{e.dst}"
 
     def extra(self, slot: Slot):
         return jnp.zeros((0,), jnp.float32)
@@ -226,6 +239,9 @@ class MachineView:
     def acting(self, plan: Plan):
         """bool[K]: every policy may act (the machine state picks it)."""
         return jnp.ones(self.num_policies, bool)
+
+    def policy_name(self, k: int) -> str:
+        return f"u{k}" if self.policy_per_state else "whole task"
 
     def extra(self, slot: Slot):
         if not self.machine_in_obs:

@@ -3,8 +3,10 @@
 Every teacher step: one call of the jitted, trial-vmapped `train_chunk` (all trials at once),
 one device->host copy of the few numbers the teachers read, the teachers' updates, the next
 plans (fixed-shape arrays: no recompiles), a metrics line per trial. Trials that finished keep
-running frozen plans (nothing trains, their counters are ignored) until all are done: the
-program's shapes never change. Checkpoints hold teacher states, student parameters, optimiser
+running frozen plans (nothing trains, their counters are ignored) until at most half of the
+running batch is still learning; then the batch is compacted to the live trials (`compact`,
+on by default): one recompile per halving, so a slow trial does not make every finished one
+run with it. The parked carries return for evaluation and checkpoints. Checkpoints hold teacher states, student parameters, optimiser
 states, env states and RNG keys; `--resume` restores them and ends with the same summary.json
 as an uninterrupted run.
 """
@@ -53,25 +55,58 @@ class Run:
         self.teachers = [method.make_teacher(self.view, self.compiled, cfg, s)
                          for s in self.trial_seeds]
         keys = jnp.stack([jax.random.PRNGKey(s) for s in self.trial_seeds])
-        self.sharding = trial_sharding(cfg.trials) if cfg.shard else None
+        self.live = list(range(cfg.trials))   # trials in the running batch, in order
+        self.parked = None                     # the full carry once the batch is compacted
+        self.sharding = self._sharding(cfg.trials)
         self.carry = place(self.student.init_trials(keys, self._plans()), self.sharding)
         self.chunk = self.student.compiled_chunk(train=True)
         self.step = 0
         self.curves: list[dict] = []
         self.out = cfg.out_dir
 
-    def _plans(self, which: str = "plan") -> Plan:
-        """The teachers' next plans, stacked on the trial axis and placed like the carry."""
-        plans = _stack([getattr(t, which)() for t in self.teachers])
+    def _sharding(self, num_trials: int):
+        return trial_sharding(num_trials) if self.cfg.shard else None
+
+    def _plans(self, which: str = "plan", trials=None) -> Plan:
+        """The teachers' next plans (of the running batch, or of `trials`), stacked on the
+        trial axis and placed like the carry."""
+        trials = self.live if trials is None else trials
+        plans = _stack([getattr(self.teachers[i], which)() for i in trials])
         self.student.check_plans(plans)
-        return place(jax.tree.map(jnp.asarray, plans), self.sharding)
+        return place(jax.tree.map(jnp.asarray, plans), self._sharding(len(trials)))
+
+    def full_carry(self):
+        """The carry of every trial (host arrays): the running batch over the parked ones."""
+        part = jax.device_get(self.carry)
+        if self.parked is None:
+            return part
+
+        def put(full, run):
+            out = np.array(full)
+            out[self.live] = run
+            return out
+        return jax.tree.map(put, self.parked, part)
+
+    def _running(self, full, live):
+        """Make `live` the running batch, cut from the full (host) carry `full`."""
+        self.live = list(live)
+        self.parked = None if len(self.live) == self.cfg.trials else full
+        self.sharding = self._sharding(len(self.live))
+        self.carry = place(jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[self.live]), full),
+                           self.sharding)
+
+    def _compact(self):
+        live = [i for i in self.live if not self.teachers[i].done]
+        if self.cfg.compact and live and len(live) <= len(self.live) // 2:
+            self._running(self.full_carry(), live)
 
     # ------------------------------------------------------------------ checkpoints
     def _ckpt_path(self):
         return os.path.join(self.out, "checkpoints", "last.pkl")
 
     def save_checkpoint(self):
-        state = {"step": self.step, "carry": jax.device_get(self.carry),
+        state = {"step": self.step, "carry": jax.device_get(self.full_carry()),
+                 "live": self.live,
                  "teachers": [t.state_dict() for t in self.teachers], "curves": self.curves,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
@@ -85,7 +120,7 @@ class Run:
         except (OSError, pickle.UnpicklingError, EOFError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]
-        self.carry = place(jax.tree.map(jnp.asarray, state["carry"]), self.sharding)
+        self._running(state["carry"], state["live"])
         for t, s in zip(self.teachers, state["teachers"]):
             t.load_state_dict(s)
         # metrics.jsonl may hold lines past the checkpoint: keep only those before it
@@ -101,7 +136,7 @@ class Run:
         steps = s.learner_steps + s.prefix_steps
         return [ChunkResult(s.segments[i], s.successes[i], s.return_sum[i], window[i], count[i],
                             float(s.episodes[i]), float(s.episode_successes[i]), int(steps[i]))
-                for i in range(self.cfg.trials)]
+                for i in range(len(self.live))]
 
     def train(self, stop_after: int | None = None):
         """Teacher steps until every trial is done (or `stop_after` steps, for tests)."""
@@ -117,7 +152,8 @@ class Run:
             self.step += 1
             taken += 1
             records = []
-            for i, (t, r) in enumerate(zip(self.teachers, self._results(stats, self.carry))):
+            for i, r in zip(self.live, self._results(stats, self.carry)):
+                t = self.teachers[i]
                 if t.done:
                     continue
                 t.observe(r)
@@ -134,6 +170,7 @@ class Run:
             runio.append_jsonl(metrics, records)
             if cfg.progress:
                 self._progress(time.time() - t0)
+            self._compact()
             if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                 self.save_checkpoint()
         if cfg.progress:
@@ -149,35 +186,44 @@ class Run:
         print(line[:200], end="", file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes,
         sampling actions as in training (argmax policies can loop forever on a no-op in these
-        deterministic grids). Returns (success rate, evaluation interactions) per trial."""
-        plan = self._plans("eval_plan")
-        carry = jax.tree.map(jnp.copy, self.carry)  # a new plan restarts episodes from S0
+        deterministic grids). Returns per trial (success rate, evaluation interactions, and
+        per policy the success rate of its segments: float[T, K], NaN where it never acted)."""
+        everyone = range(self.cfg.trials)
+        plan = self._plans("eval_plan", everyone)   # a new plan restarts episodes from S0
+        carry = place(jax.tree.map(jnp.asarray, self.full_carry()),
+                      self._sharding(self.cfg.trials))
         chunk = self.student.compiled_chunk(train=False)
-        eps = np.zeros(self.cfg.trials)
-        wins = np.zeros(self.cfg.trials)
-        steps = np.zeros(self.cfg.trials)
+        eps, wins, steps = (np.zeros(self.cfg.trials) for _ in range(3))
+        segments, seg_wins = (np.zeros((self.cfg.trials, self.view.num_policies))
+                              for _ in range(2))
         while eps.min() < self.cfg.eval_episodes:
             carry, s = chunk(carry, plan)
             s = jax.device_get(s)
             eps += s.episodes
             wins += s.episode_successes
             steps += s.eval_steps
-        return wins / eps, steps
+            segments += s.segments
+            seg_wins += s.successes
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return wins / eps, steps, seg_wins / segments
 
     # ------------------------------------------------------------------ files
     def write_outputs(self):
-        success, eval_steps = self.evaluate()
+        success, eval_steps, edge_success = self.evaluate()
         cfg = self.cfg
         trials = []
         for i, t in enumerate(self.teachers):
             s = t.summary()
+            acted = np.flatnonzero(~np.isnan(edge_success[i]))
             trials.append({"seed": self.trial_seeds[i], "converged": bool(t.converged),
                            "interactions": int(t.interactions),
                            "final_success": float(success[i]),
                            "eval_interactions": int(eval_steps[i]),
+                           "eval_policy_success": {self.view.policy_name(k): float(edge_success[i, k])
+                                                   for k in acted},
                            "path": s.get("path", []),
                            **{k: v for k, v in s.items()
                               if k not in ("converged", "interactions", "path")}})

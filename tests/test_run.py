@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import jax
+import numpy as np
 import pytest
 
 from lsts_jax.config import ConfigError, parse_config
@@ -60,6 +62,38 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     want = json.loads((out / "summary.json").read_text())
     got = json.loads((tmp_path / "summary.json").read_text())
     assert got["trials"] == [dict(t) for t in want["trials"]]
+
+
+def test_compaction_parks_finished_trials(tmp_path):
+    """Once at most half the batch is live, finished trials leave the running batch: their
+    parked carries stay as they were, every trial still evaluates, and a checkpoint taken
+    after the compaction restores the same batch and numbers."""
+    args = SMALL[:SMALL.index("--trials")] + ["--trials", "3"] + SMALL[SMALL.index("--seed"):]
+    cfg, _ = parse_config(args + ["--method", "lsts", "--out", str(tmp_path),
+                                  "--checkpoint-every", "0"])
+    r = Run(cfg)
+    r.train(stop_after=2)
+    r.teachers[1].done = True
+    r._compact()
+    assert r.live == [0, 1, 2]            # 2 of 3 still learning: more than half, no change
+    r.teachers[2].done = True
+    r._compact()
+    assert r.live == [0] and r.parked is not None
+    parked = r.full_carry()
+    r.train()
+    full = r.full_carry()
+    assert all(x.shape[0] == 3 for x in jax.tree.leaves(full))
+    for a, b in zip(jax.tree.leaves(parked), jax.tree.leaves(full)):
+        np.testing.assert_array_equal(a[1:], b[1:])          # parked trials untouched
+    r.save_checkpoint()
+    again = Run(cfg)
+    again.load_checkpoint(str(tmp_path))
+    assert again.live == [0]
+    for a, b in zip(jax.tree.leaves(full), jax.tree.leaves(again.full_carry())):
+        np.testing.assert_array_equal(a, b)
+    s = r.write_outputs()
+    assert s["trials"][0]["converged"] and s["trials"][0]["final_success"] >= 0.9
+    assert len(s["trials"]) == 3
 
 
 def test_lfs_runs(tmp_path):

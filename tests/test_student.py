@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from corridor import corridor_domain
-from lsts_jax.episodes import GraphView, MachineView, Plan
+from lsts_jax.episodes import GraphView, MachineView, Plan, draw
 from lsts_jax.spec import compile_spec
 from lsts_jax.student.ppo import PPOConfig, Student
 
@@ -96,6 +96,33 @@ def test_same_seed_same_numbers():
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     _, c = train(st, plan, chunks=2, seed=4)
     assert not np.array_equal(a[-1].return_sum, c[-1].return_sum)
+
+
+def test_draw_follows_the_weights():
+    weights = jnp.array([[0.0, 1.0, 3.0, 0.0], [2.0, 0.0, 0.0, 2.0]])
+    idx = np.asarray(draw(jax.random.PRNGKey(0), jnp.broadcast_to(weights, (20000, 2, 4))))
+    for row, w in enumerate(np.asarray(weights)):
+        freq = np.bincount(idx[:, row], minlength=4) / len(idx)
+        np.testing.assert_allclose(freq, w / w.sum(), atol=0.015)
+        assert freq[w == 0].sum() == 0
+
+
+def test_only_acting_policies_run_and_give_the_same_numbers():
+    """A Student that evaluates only the plan's acting networks (max_acting=2 of 3 edges) trains
+    exactly like one that evaluates all of them, and refuses a plan needing more."""
+    spec = "(achieve mid_right ; achieve right) or achieve left"
+    d, view, full = make(spec)
+    lean = Student(d, view, CFG, max_acting=2)
+    right = [i for i, e in enumerate(view.graph.edges) if str(e.reach) == "right"][0]
+    mid = [i for i, e in enumerate(view.graph.edges) if str(e.reach) == "mid_right"][0]
+    plan = route_plan(view, {0: mid, 1: right}, np.arange(3) == right)
+    (a_carry, a), (b_carry, b) = (train(st, plan, chunks=2, seed=5) for st in (full, lean))
+    for x, y in zip(jax.tree.leaves((a, a_carry.params)), jax.tree.leaves((b, b_carry.params))):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-6)
+    both = plan.replace(edge_probs=plan.edge_probs.at[0].set(0.5))   # mid or left, then right
+    lean.check_plans(stack(plan, 1))
+    with pytest.raises(RuntimeError, match="max_acting=2"):
+        lean.check_plans(stack(both, 1))
 
 
 def test_trials_are_independent_of_batching():

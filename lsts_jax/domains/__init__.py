@@ -7,3 +7,4 @@ registry itself always imports.
 """
 
 from . import gridworld  # noqa: F401
+from . import turtlebot  # noqa: F401

@@ -31,7 +31,7 @@ import numpy as np
 import optax
 from flax import struct
 
-from ..episodes import Plan, ring_push
+from ..episodes import Plan, draw, ring_push
 from .networks import ActorCritic, apply_members, init_stacked, membership
 
 ADVANTAGES = ("gae", "mc")
@@ -181,8 +181,9 @@ class Student:
         k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
         n = self.cfg.num_envs
         grid, extra, pol, logits, value = self._act(acting, slots)
-        action = jax.random.categorical(k_act, logits)
-        logp = jax.nn.log_softmax(logits)[jnp.arange(n), action]
+        logp_all = jax.nn.log_softmax(logits)
+        action = draw(k_act, jnp.exp(logp_all))
+        logp = jnp.take_along_axis(logp_all, action[:, None], -1)[:, 0]
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
                                                        slots.env_state, action)
         moved, info = jax.vmap(self.view.after_step, in_axes=(0, 0, 0, 0, 0, None))(
