@@ -22,72 +22,27 @@ sub-task's predicate holds:
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import pytest
+from grid_bfs import Expander, distance
 
 from lsts_jax.envs.gridworld import make
 from lsts_jax.envs.gridworld.maps import NINE_ROOMS
 
-CHUNK = 256  # states expanded per call: one compile serves every search
-
 
 @pytest.fixture(scope="module")
 def searcher():
-    env, params = make("nine_rooms")
-    actions = jnp.arange(env.num_actions)
-
-    @jax.jit
-    def expand(states, params):
-        step = lambda s, a: env.step_env(jax.random.key(0), s, a, params)
-        _, nxt, _, term, info = jax.vmap(lambda s: jax.vmap(lambda a: step(s, a))(actions))(states)
-        return nxt, term, info["labels"]
-
-    def start_states(text):
-        p = env.make_params(text)
-        _, s = env.reset(jax.random.key(0), p)
-        return p, [s.replace(dir=jnp.int32(d)) for d in range(4)]
-
-    def distance(p, start, goal):
-        """Fewest actions from ``start`` to a state whose labels satisfy ``goal``."""
-        goal = [env.predicate_names.index(n) for n in goal]
-        front = jax.tree.map(lambda x: np.asarray(x)[None], start)
-        seen = set(_keys(front))
-        for depth in range(1, 64):
-            found, nxt_parts = False, []
-            for i in range(0, len(front.time), CHUNK):
-                part = jax.tree.map(lambda x: _pad(x[i:i + CHUNK]), front)
-                nxt, term, lab = jax.device_get(expand(part, p))
-                n = min(CHUNK, len(front.time) - i) * env.num_actions
-                nxt, term, lab = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:])[:n],
-                                              (nxt, term, lab))
-                new = np.zeros(n, bool)
-                for j, k in enumerate(_keys(nxt)):
-                    new[j] = k not in seen
-                    seen.add(k)
-                found |= bool((new & lab[:, goal].all(-1)).any())
-                nxt_parts.append(jax.tree.map(lambda x: x[new & ~term], nxt))
-            if found:
-                return depth
-            front = jax.tree.map(lambda *xs: np.concatenate(xs), *nxt_parts)
-        raise AssertionError("goal not reached")
+    env, _ = make("nine_rooms")
+    expand = Expander(env)  # one compile serves every start map below
 
     def distances(text, *goal):
-        p, starts = start_states(text)
-        return [distance(p, s, goal) for s in starts]
+        """Per start direction (right, down, left, up), the fewest actions from the start map
+        ``text`` to a state where every predicate in ``goal`` holds."""
+        params = env.make_params(text)
+        _, s = env.reset(jax.random.key(0), params)
+        goal = [env.predicate_names.index(n) for n in goal]
+        return [distance(expand, params, s.replace(dir=jnp.int32(d)), goal) for d in range(4)]
 
     return distances
-
-
-def _pad(x):
-    return np.concatenate([x, np.repeat(x[:1], CHUNK - len(x), 0)]) if len(x) < CHUNK else x
-
-
-def _keys(states):
-    """Hashable bytes per state of everything but the time: grid, position, direction, hands."""
-    rows = np.concatenate([states.grid.reshape(len(states.grid), -1),
-                           states.pos.astype(np.uint8), states.dir[:, None].astype(np.uint8),
-                           states.carry], axis=1)
-    return [r.tobytes() for r in rows]
 
 
 def variant(**cells):

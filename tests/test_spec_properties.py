@@ -5,6 +5,7 @@ trace semantics == abstract-graph acceptance == reward-machine acceptance, and `
 means exactly the `or` of its orderings (in every form, with as many q0 -> F paths).
 """
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -64,6 +65,10 @@ def test_any_order_equals_expanded_or(parts, trace_list):
     expanded = expand_any_order(lattice)
     g_lat, g_exp = compile_graph(lattice), compile_graph(expanded)
     assert g_lat.num_paths == g_exp.num_paths
+    # the reward machine builds any_order on the lattice too: the same minimal machine
+    rm_lat, rm_exp = (compile_reward_machine(s, PROPS) for s in (lattice, expanded))
+    np.testing.assert_array_equal(rm_lat.delta, rm_exp.delta)
+    assert (rm_lat.accepting, rm_lat.sink) == (rm_exp.accepting, rm_exp.sink)
     for trace in trace_list:
         want = satisfies(expanded, trace)
         assert satisfies(lattice, trace) == want

@@ -16,11 +16,16 @@ NineRooms). The engine's reward is always 0: sub-task rewards belong to the task
 caller of ``step`` sees the labels of a terminal state too.
 
 Mechanics (minigrid's). left/right turn; forward enters empty, floor, goal, lava or an open door;
-pickup takes a key or an extinguisher in front into empty hands; drop puts the carried item onto
-an empty cell in front; toggle opens a locked door only while carrying a key of the door's
-colour, and swaps closed/open otherwise; spray (carrying an extinguisher) removes a fire in
-front; save removes a survivor in front. Anything else, including an action index outside the
-enabled set, is a no-op that still spends a time step.
+pickup takes a key or an extinguisher in front into empty hands (on a ``pickup swap`` map, full
+hands swap the held item for it); drop puts the carried item onto an empty cell in front; toggle
+opens a locked door only while carrying a key of the door's colour, and swaps closed/open
+otherwise; spray (carrying an extinguisher) removes a fire in front; save removes a survivor in
+front, but only once no fire is left anywhere on the map. Anything else, including an action
+index outside the enabled set, is a no-op that still spends a time step.
+
+Resets. The start direction is drawn from the reset key when the map asks for a random one; a
+map that marks random start cells (:mod:`.maps`) moves each marked object to one of its cells,
+drawn from a key folded from the same reset key, so maps without marks reset exactly as before.
 
 State and params are flax struct dataclasses of arrays only, so a batch of them stacks with
 ``jax.tree.map(jnp.stack, ...)``, indexes back with ``jax.tree.map(lambda x: x[i], ...)`` and
@@ -114,7 +119,8 @@ class GridWorld(environment.Environment):
         authors' per-sub-task start maps) or a batch of layouts for one compiled step."""
         spec = parse_map(spec) if isinstance(spec, str) else spec
         mine, theirs = self._static(self.spec), self._static(spec)
-        for what, a, b in zip(("size", "names", "predicates", "terminal", "actions"), mine, theirs):
+        for what, a, b in zip(("size", "names", "predicates", "terminal", "actions",
+                               "random start cells", "pickup rule"), mine, theirs):
             if a != b:
                 raise MapError(f"the map does not fit this env: its {what}, {b}, is not {a}")
         return GridParams(
@@ -125,7 +131,8 @@ class GridWorld(environment.Environment):
 
     @staticmethod
     def _static(spec: MapSpec):
-        return spec.grid.shape, spec.names, spec.predicates, spec.terminal, spec.actions
+        return (spec.grid.shape, spec.names, spec.predicates, spec.terminal, spec.actions,
+                spec.placements, spec.pickup_swap)
 
     def action_space(self, params: GridParams | None = None) -> spaces.Discrete:
         return spaces.Discrete(self.num_actions)
@@ -140,11 +147,26 @@ class GridWorld(environment.Environment):
 
     def reset_env(self, key: jax.Array, params: GridParams):
         random_dir = jax.random.randint(key, (), 0, 4, dtype=jnp.int32)
+        grid = params.grid
+        if self.spec.placements:
+            counts = jnp.array([len(cells) for cells in self.spec.placements])
+            grid = self.place(grid, jax.random.randint(jax.random.fold_in(key, 1),
+                                                       counts.shape, 0, counts))
         state = GridState(
-            time=jnp.int32(0), grid=params.grid, pos=params.start_pos,
+            time=jnp.int32(0), grid=grid, pos=params.start_pos,
             dir=jnp.where(params.start_dir < 0, random_dir, params.start_dir),
             carry=params.start_carry)
         return self.get_obs(state, params), state
+
+    def place(self, grid: jax.Array, choice) -> jax.Array:
+        """The grid with marked object i moved from its own cell to its cell ``choice[i]``
+        (0: stays), in the order of ``spec.placements``. The two cells swap, so an object
+        that has left its own cell (a start map where it is carried) is not duplicated."""
+        for i, cells in enumerate(self.spec.placements):
+            (x0, y0), xy = cells[0], jnp.asarray(cells)[choice[i]]
+            here, there = grid[y0, x0], grid[xy[1], xy[0]]
+            grid = grid.at[xy[1], xy[0]].set(here).at[y0, x0].set(there)
+        return grid
 
     def step_env(self, key: jax.Array, state: GridState, action, params: GridParams):
         """One transition without auto-reset: ``(obs, state, reward, terminated, info)``."""
@@ -161,17 +183,20 @@ class GridWorld(environment.Environment):
         hands_free = carry[0] == O.EMPTY
         is_door = obj == O.DOOR
 
-        pickup = (act == O.PICKUP) & jnp.asarray(O.PICKABLE)[obj] & hands_free
+        takes = (act == O.PICKUP) & jnp.asarray(O.PICKABLE)[obj]
+        pickup = takes if self.spec.pickup_swap else takes & hands_free
         drop = (act == O.DROP) & ~hands_free & (obj == O.EMPTY)
         unlockable = (cell[O.STATE] != O.LOCKED) | ((carry[0] == O.KEY) & (carry[1] == cell[O.COLOUR]))
         toggle = (act == O.TOGGLE) & is_door & unlockable
         spray = (act == O.SPRAY) & (obj == O.FIRE) & (carry[0] == O.EXTINGUISHER)
-        save = (act == O.SAVE) & (obj == O.SURVIVOR)
+        no_fire = ~(state.grid[..., O.OBJ] == O.FIRE).any()
+        save = (act == O.SAVE) & (obj == O.SURVIVOR) & no_fire
 
         empty_cell = jnp.array([O.EMPTY, 0, 0, 0], jnp.uint8)
         dropped = jnp.stack([carry[0], carry[1], jnp.uint8(0), carry[2]])
         door_state = jnp.where(cell[O.STATE] == O.OPEN, O.CLOSED, O.OPEN).astype(jnp.uint8)
-        new_cell = jnp.where(pickup | spray | save, empty_cell,
+        vacated = jnp.where(pickup & ~hands_free, dropped, empty_cell)  # a swap: the old item
+        new_cell = jnp.where(pickup | spray | save, vacated,
                              jnp.where(drop, dropped, cell.at[O.STATE].set(
                                  jnp.where(toggle, door_state, cell[O.STATE]))))
         grid = state.grid.at[fy, fx].set(new_cell)

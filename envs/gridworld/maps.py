@@ -10,6 +10,9 @@ Legend::
     G  goal          D  door           K  key                     E  fire extinguisher
     F  fire          S  survivor       A  agent, random start direction
     >  v  <  ^       agent facing right / down / left / up (the cell beneath is empty)
+    k  e  s  f  g    another cell where the map's one K / E / S / F / G may start: each reset
+                     puts that object on its own cell or one of its marked cells, uniformly
+                     (the marked cells are empty otherwise)
 
 Attribute section, one statement a line; ``;`` starts a comment::
 
@@ -27,6 +30,8 @@ Attribute section, one statement a line; ``;`` starts a comment::
     actions left right forward pickup drop toggle spray save
                                         the enabled actions, in global order (default: the
                                         first six)
+    pickup swap                         pickup with full hands swaps the held item for the one
+                                        in front (default: pickup needs empty hands)
     max_steps 100                       the episode's time limit (default 100)
 
 Every object takes ``colour=`` (or ``color=``) and ``name=``; names are what predicates refer
@@ -46,6 +51,7 @@ LEGEND = {
     "K": O.KEY, "E": O.EXTINGUISHER, "F": O.FIRE, "S": O.SURVIVOR,
 }
 AGENT_CHARS = {"A": -1, ">": 0, "v": 1, "<": 2, "^": 3}
+PLACE_CHARS = {ch.lower(): ch for ch in "KESFG"}  # marks of a random start cell
 PREDICATE_KINDS = ("carrying", "on", "open", "gone")
 DEFAULT_MAX_STEPS = 100
 
@@ -72,6 +78,9 @@ class MapSpec:
     terminal: tuple[str, ...]
     actions: tuple[str, ...]
     max_steps: int
+    # Random start cells: per object, its own (x, y) first, then the cells marked for it.
+    placements: tuple[tuple[tuple[int, int], ...], ...] = ()
+    pickup_swap: bool = False
 
 
 def _at(y, x):
@@ -109,9 +118,12 @@ def parse_map(text: str) -> MapSpec:
                 f"ragged map: row {y} has {len(row)} cells but row 0 has {width} "
                 f"(first difference at {_at(y, x)})")
     grid = np.zeros((len(rows), width, 4), dtype=np.uint8)
-    agent = None
+    agent, marks = None, {}
     for y, row in enumerate(rows):
         for x, ch in enumerate(row):
+            if ch in PLACE_CHARS:
+                marks.setdefault(PLACE_CHARS[ch], []).append((x, y))
+                ch = "."
             if ch in AGENT_CHARS:
                 if agent is not None:
                     raise MapError(f"a second agent at {_at(y, x)}; the first is at "
@@ -129,7 +141,21 @@ def parse_map(text: str) -> MapSpec:
     state = _Attributes(rows, grid, agent)
     for line, toks in statements:
         state.apply(line, toks)
-    return state.finish()
+    return dataclasses.replace(state.finish(), placements=_placements(rows, marks))
+
+
+def _placements(rows, marks):
+    """Per marked object, its own cell then its marked cells, in the order of the objects'
+    cells (row by row). A mark must name one object: the map holds exactly one of that letter."""
+    out = []
+    for ch, cells in marks.items():
+        own = [(x, y) for y, row in enumerate(rows) for x, c in enumerate(row) if c == ch]
+        if len(own) != 1:
+            x, y = cells[0]
+            raise MapError(f"the mark {ch.lower()!r} at {_at(y, x)} needs exactly one {ch!r} "
+                           f"on the map, found {len(own)}")
+        out.append((own[0], *cells))
+    return tuple(sorted(out, key=lambda p: (p[0][1], p[0][0])))
 
 
 class _Attributes:
@@ -141,6 +167,7 @@ class _Attributes:
         self.carry, self.carry_colour = [O.EMPTY, 0, 0], None
         self.names, self.predicates, self.terminal = [], [], []
         self.actions, self.max_steps = O.BASE_ACTIONS, DEFAULT_MAX_STEPS
+        self.pickup_swap = False
 
     def name_id(self, name):
         if name not in self.names:
@@ -161,6 +188,10 @@ class _Attributes:
             if unknown or list(args) != [a for a in O.ACTIONS if a in args]:
                 raise MapError(f"{where}: actions must be a subsequence of {' '.join(O.ACTIONS)}")
             self.actions = tuple(args)
+        elif head == "pickup":
+            if args != ["swap"]:
+                raise MapError(f"{where}: expected 'pickup swap'")
+            self.pickup_swap = True
         elif head == "max_steps":
             if len(args) != 1 or not args[0].isdigit() or int(args[0]) < 1:
                 raise MapError(f"{where}: expected 'max_steps N' with N >= 1")
@@ -271,7 +302,8 @@ class _Attributes:
         return MapSpec(
             grid=self.grid, start_pos=(x0, y0), start_dir=self.start_dir,
             start_carry=tuple(self.carry), names=tuple(self.names), predicates=predicates,
-            terminal=tuple(self.terminal), actions=self.actions, max_steps=self.max_steps)
+            terminal=tuple(self.terminal), actions=self.actions, max_steps=self.max_steps,
+            pickup_swap=self.pickup_swap)
 
 
 # The authors' released 10x10 NineRooms map (lsts-icaps-24, minigrid/envs/ninerooms2.py):
@@ -314,4 +346,41 @@ predicate goal on goal
 max_steps 100
 """
 
-MAPS = {"nine_rooms": NINE_ROOMS, "key_corridor": KEY_CORRIDOR}
+# Search and rescue (docs/SEARCH_RESCUE.md): a 13x13 building of four rooms off one hallway.
+# The agent starts in the south-west room with the key; the extinguisher lies in the north-west
+# room, the survivor is trapped in the north-east room behind two fire cells, and the exit is in
+# the south-east room behind the locked door, past a lava strip. Each reset puts the
+# extinguisher on E or an e cell and the survivor on S or an s cell (16 layouts). Hands hold one
+# item and there is no drop: pickup swaps the held item for the one in front.
+SEARCH_RESCUE = """\
+#############
+#....e#...s.#
+#.E...#.S...#
+#...e.#.....#
+#e....#s.F.s#
+###.#####F###
+#...........#
+#####.###D###
+#.....#.....#
+#..^..#.....#
+#.....#~~~~.#
+#K....#....G#
+#############
+
+K@1,11 name=key
+D@9,7 state=locked name=door
+E@2,2 name=extinguisher
+F name=fire
+S@8,2 name=survivor
+actions left right forward pickup toggle spray save
+pickup swap
+predicate door_open open door
+predicate has_extinguisher carrying extinguisher
+predicate fire_out gone fire
+predicate survivor_saved gone survivor
+predicate at_exit on goal
+predicate lava on lava
+max_steps 500
+"""
+
+MAPS = {"nine_rooms": NINE_ROOMS, "key_corridor": KEY_CORRIDOR, "search_rescue": SEARCH_RESCUE}

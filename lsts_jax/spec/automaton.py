@@ -18,12 +18,11 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 from functools import cached_property
-from itertools import permutations
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .ast import (Achieve, And, AnyOrder, Atom, Either, Ensuring, Not, Or, Pred, Seq, Spec,
+from .ast import (Achieve, And, AnyOrder, Atom, Ensuring, Not, Or, Pred, Seq, Spec,
                   TrueP, true)
 from .graph import _conj
 
@@ -40,9 +39,8 @@ def _nfa(spec: Spec) -> _NFA:
     if isinstance(spec, Ensuring):
         a, b = _nfa(spec.spec), spec.pred
         return _NFA([[(t, _conj(g, b)) for t, g in tr] for tr in a.delta], set(a.final))
-    if isinstance(spec, AnyOrder):  # exact by definition: the or of all orderings
-        orders = [Seq(o) if len(o) > 1 else o[0] for o in permutations(spec.parts)]
-        return _nfa(Either(tuple(orders)) if len(orders) > 1 else orders[0])
+    if isinstance(spec, AnyOrder):
+        return _nfa_any_order([_nfa(p) for p in spec.parts])
     parts = [_nfa(p) for p in spec.parts]
     a = parts[0]
     for b in parts[1:]:
@@ -56,6 +54,43 @@ def _nfa_seq(a: _NFA, b: _NFA) -> _NFA:
     for f in a.final:
         delta[f] += [(t + n, g) for t, g in b.delta[0]]
     return _NFA(delta, {f + n for f in b.final})
+
+
+def _nfa_any_order(parts: list[_NFA]) -> _NFA:
+    """The or of every ordering's sequence, built on the subset lattice instead of n! copies.
+
+    One copy of part i per set S of parts already done (i not in S); the final states of copy
+    (S, i) take the initial transitions of every copy (S + {i}, j), exactly what sequencing
+    does, and a fresh start takes those of every copy (empty, i), exactly what choice does.
+    Orderings that share a done-set share the rest of their automaton, so the language is that
+    of the expanded or, but the automaton has n 2^(n-1) part copies instead of n! n and the
+    subset construction over it stays small (four goals and an exit: 70 states instead of a
+    construction that did not finish)."""
+    n = len(parts)
+    offset, size = {}, 1          # state 0: the fresh start
+    for done in range(1 << n):
+        for i in range(n):
+            if not done >> i & 1:
+                offset[done, i] = size
+                size += len(parts[i].delta)
+
+    def entry(done):
+        """The initial transitions of every part that may come after `done`."""
+        return [(t + offset[done, j], g) for j in range(n) if not done >> j & 1
+                for t, g in parts[j].delta[0]]
+
+    delta, final = [entry(0)], set()
+    for (done, i), base in offset.items():
+        after = done | 1 << i
+        for s, tr in enumerate(parts[i].delta):
+            row = [(t + base, g) for t, g in tr]
+            if s in parts[i].final:
+                if after == (1 << n) - 1:
+                    final.add(s + base)
+                else:
+                    row += entry(after)
+            delta.append(row)
+    return _NFA(delta, final)
 
 
 def _nfa_or(a: _NFA, b: _NFA) -> _NFA:

@@ -1,0 +1,28 @@
+"""Search and rescue (`search_rescue`): the paper's deep-plan domain on the gridworld engine.
+
+The 13x13 building of envs/gridworld/maps.py (SEARCH_RESCUE; docs/SEARCH_RESCUE.md has the
+drawing): take the key and open the locked door, take the extinguisher, put out both fire cells,
+save the survivor, then walk to the exit, never onto lava. The four goals may come in any order,
+so the default spec's graph is the 16-node subset lattice (24 q0 -> F paths) followed by the exit
+edge; the map itself allows only 4 of the 24 orders (tests/test_search_rescue.py proves which).
+Each reset draws one of 16 layouts of the extinguisher and the survivor. Network input is the
+gridworld's (`features_for`); there are no hand-placed starts.
+"""
+
+from __future__ import annotations
+
+from ..domain import Domain, register
+from ..envs.gridworld import make as make_grid
+from .gridworld import features_for
+
+SEARCH_RESCUE_SPEC = ("(any_order(achieve door_open, achieve has_extinguisher, achieve fire_out, "
+                      "achieve survivor_saved) ; achieve at_exit) ensuring !lava")
+
+
+@register("search_rescue")
+def search_rescue(view_size: int = 0) -> Domain:
+    """The search-and-rescue building with its default spec (view_size > 0: egocentric view)."""
+    env, params = make_grid("search_rescue", view_size=view_size)
+    return Domain("search_rescue", env, params, tuple(env.predicate_names), SEARCH_RESCUE_SPEC,
+                  env.num_actions, features_for(params, view_size),
+                  notes={"map": "search_rescue", "view_size": view_size})
