@@ -48,6 +48,14 @@ class RunConfig:
     signal: str = "return"            # return (paper) | progress (authors' code)
     sampler: str = "epsilon"          # epsilon-greedy | thompson
     eval_episodes: int = 200          # final evaluation of the chained policies from S0
+    # baselines (BASELINES.md)
+    potential: str = "distance"       # GSRS: distance (Camacho et al.) | value (VI ablation)
+    kappa: float = 1.0                # GSRS distance potential scale
+    gamma_rs: float = 0.9             # GSRS value-iteration discount
+    edge_budget: float = 5e5          # DiRL: interactions per edge (DiRL^c: the cap)
+    eval_segments: int = 100          # DiRL: rollouts estimating an edge's success
+    tscl_variant: str = "online"      # TSCL teacher: online | window | sampling
+    tscl_selection: str = "epsilon"   # TSCL selection on |progress|: epsilon (0.1) | boltzmann
     # student (PPO): defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
@@ -81,23 +89,23 @@ class RunConfig:
             bad("domain", self.domain, f"choose one of {', '.join(domain_names())}")
         if self.method not in METHODS:
             bad("method", self.method, f"choose one of {', '.join(sorted(METHODS))}")
-        if self.reset_mode not in RESET_MODES:
-            bad("reset_mode", self.reset_mode, f"choose one of {', '.join(RESET_MODES)}")
-        if self.signal not in ("return", "progress"):
-            bad("signal", self.signal, "choose return or progress")
-        if self.sampler not in ("epsilon", "thompson"):
-            bad("sampler", self.sampler, "choose epsilon or thompson")
-        if self.advantage not in ("gae", "mc"):
-            bad("advantage", self.advantage, "choose gae or mc")
-        if self.torso not in ("mlp", "cnn"):
-            bad("torso", self.torso, "choose mlp or cnn")
+        choices = {"reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
+                   "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
+                   "potential": ("distance", "value"),
+                   "tscl_variant": ("online", "window", "sampling"),
+                   "tscl_selection": ("epsilon", "boltzmann")}
+        for name, options in choices.items():
+            if getattr(self, name) not in options:
+                bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
-                     "minibatches", "allocated", "horizon", "window", "eval_episodes"):
+                     "minibatches", "allocated", "horizon", "window", "eval_episodes",
+                     "eval_segments"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
-        if self.budget <= 0:
-            bad("budget", self.budget, "must be positive")
-        for name in ("alpha", "epsilon", "eta", "gamma", "gae_lambda"):
+        for name in ("budget", "edge_budget", "kappa"):
+            if getattr(self, name) <= 0:
+                bad(name, getattr(self, name), "must be positive")
+        for name in ("alpha", "epsilon", "eta", "gamma", "gae_lambda", "gamma_rs"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 bad(name, getattr(self, name), "must lie in [0, 1]")
         if (self.num_envs * self.rollout_len) % self.minibatches:

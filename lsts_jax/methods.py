@@ -10,8 +10,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .episodes import GraphView, MachineView
+from .shaping import potential
 from .teacher.base import SingleTaskTeacher
+from .teacher.dirl import DiRLTeacher
 from .teacher.lsts import LSTSTeacher
+from .teacher.tscl import TSCLTeacher
 
 
 @dataclass(frozen=True)
@@ -42,13 +45,51 @@ def _single_teacher(view, compiled, cfg, seed):
     return SingleTaskTeacher(1, view.num_policies, cfg.eta, cfg.window, cfg.budget)
 
 
+def _machine_view(machine_in_obs, shaped=False):
+    def make(domain, compiled, cfg):
+        rm = compiled.reward_machine
+        shaping = potential(rm, cfg.potential, cfg.kappa, cfg.gamma_rs) if shaped else None
+        return MachineView(domain, compiled, horizon=cfg.horizon, machine_in_obs=machine_in_obs,
+                           shaping=shaping, gamma=cfg.gamma)
+    return make
+
+
+def _dirl_teacher(convergent):
+    def make(view, compiled, cfg, seed):
+        return DiRLTeacher(compiled.graph, edge_budget=cfg.edge_budget, convergent=convergent,
+                           eta=cfg.eta, window=cfg.window, eval_segments=cfg.eval_segments,
+                           budget=cfg.budget, reset_mode=cfg.reset_mode)
+    return make
+
+
+def _tscl_teacher(view, compiled, cfg, seed):
+    return TSCLTeacher(compiled.graph, seed, variant=cfg.tscl_variant,
+                       selection=cfg.tscl_selection, eta=cfg.eta, window=cfg.window,
+                       budget=cfg.budget, reset_mode=cfg.reset_mode)
+
+
+def _depth(graph):
+    return graph.depth
+
+
 METHODS = {
     "lsts": Method("lsts", "LSTS: teacher-sampled sub-tasks of the abstract graph (paper)",
-                   _graph_view, _lsts_teacher(False), max_learners=1,
-                   max_acting=lambda graph: graph.depth),
+                   _graph_view, _lsts_teacher(False), max_learners=1, max_acting=_depth),
     "lsts_ct": Method("lsts_ct", "LSTS^ct: LSTS continuing past the learner's node",
                       _graph_view, _lsts_teacher(True)),
-    "lfs": Method("lfs", "learning from scratch on the whole task, reward-machine state in obs",
-                  lambda d, c, cfg: MachineView(d, c, horizon=cfg.horizon),
-                  _single_teacher),
+    "dirl": Method("dirl", "DiRL: Dijkstra over the graph, a fixed budget per edge",
+                   _graph_view, _dirl_teacher(False), max_learners=1, max_acting=_depth),
+    "dirl_c": Method("dirl_c", "DiRL^c: DiRL, each edge until the LSTS convergence test",
+                     _graph_view, _dirl_teacher(True), max_learners=1, max_acting=_depth),
+    "tscl": Method("tscl", "TSCL: learning-progress curriculum over every edge, no graph "
+                   "guidance (one policy per edge)", _graph_view, _tscl_teacher,
+                   max_learners=1, max_acting=_depth),
+    # LFS's observation carries no machine state: every built-in domain shows progress in
+    # its own observation (held items, open doors, object positions), BASELINES.md's rule.
+    "lfs": Method("lfs", "learning from scratch: PPO on the whole task, sparse reward",
+                  _machine_view(machine_in_obs=False), _single_teacher),
+    "rm_ppo": Method("rm_ppo", "QRM variant A: PPO on observation + reward-machine state",
+                     _machine_view(machine_in_obs=True), _single_teacher),
+    "gsrs": Method("gsrs", "GSRS: automaton-distance potential shaping, machine state in obs",
+                   _machine_view(machine_in_obs=True, shaped=True), _single_teacher),
 }

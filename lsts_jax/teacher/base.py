@@ -33,6 +33,25 @@ class ChunkResult:
     steps: int                  # interactions of this chunk (all kinds)
 
 
+def route_plan(graph, path: list[int], trainable: list[int], start: int) -> HostPlan:
+    """A plan that walks `path` (edge ids: from each edge's source take that edge), trains the
+    `trainable` edges and starts episodes at node `start`."""
+    probs = np.zeros((graph.num_nodes, len(graph.edges)), np.float32)
+    for eid in path:
+        probs[graph.edges[eid].src, eid] = 1.0
+    mask = np.zeros(len(graph.edges), bool)
+    mask[trainable] = True
+    return HostPlan(probs, mask, start)
+
+
+def edge_plan(graph, route: list[int], edge: int, reset_mode: str) -> HostPlan:
+    """Train `edge` from its source q: chain mode walks `route` (learned edges q0 -> q) from
+    S0 first; the other modes start episodes at q (a stored or a hand-placed state)."""
+    if reset_mode == "chain":
+        return route_plan(graph, route + [edge], [edge], 0)
+    return route_plan(graph, [edge], [edge], graph.edges[edge].src)
+
+
 def window_rate(r: ChunkResult, k: int, width: int) -> tuple[float, int]:
     """(success rate over policy k's last min(count, W) outcomes, that count)."""
     n = int(min(r.window_count[k], width))
@@ -58,9 +77,16 @@ class Teacher:
         return {}
 
     def state_dict(self) -> dict:
-        return dict(vars(self))
+        """Everything but the graph (rebuilt from the config), numpy RNG state included."""
+        d = {k: v for k, v in vars(self).items() if k not in ("g", "rng")}
+        if hasattr(self, "rng"):
+            d["rng"] = self.rng.bit_generator.state
+        return d
 
     def load_state_dict(self, state: dict) -> None:
+        state = dict(state)
+        if "rng" in state:
+            self.rng.bit_generator.state = state.pop("rng")
         vars(self).update(state)
 
 

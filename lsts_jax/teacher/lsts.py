@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, Teacher, window_rate
+from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rate
 
 
 class LSTSTeacher(Teacher):
@@ -78,21 +78,11 @@ class LSTSTeacher(Teacher):
         return p
 
     # ------------------------------------------------------------------ plans
-    def _route_plan(self, path: list[int], trainable: list[int], start: int) -> HostPlan:
-        probs = np.zeros((self.n, self.e_count), np.float32)
-        for eid in path:
-            probs[self.g.edges[eid].src, eid] = 1.0
-        mask = np.zeros(self.e_count, bool)
-        mask[trainable] = True
-        return HostPlan(probs, mask, start)
-
     def plan(self) -> HostPlan:
         e = self.edge
         if self.done or e < 0:
-            return self._route_plan([], [], 0)
-        q = self.g.edges[e].src
-        prefix = self.route[q] if self.reset_mode == "chain" else []
-        hp = self._route_plan(prefix + [e], [e], 0 if self.reset_mode == "chain" else q)
+            return route_plan(self.g, [], [], 0)
+        hp = edge_plan(self.g, self.route[self.g.edges[e].src], e, self.reset_mode)
         if self.continuing:
             # after e: draw from the out-edges not discarded; the unlearned ones train too
             seen, todo = set(), [self.g.edges[e].dst]
@@ -110,7 +100,7 @@ class LSTSTeacher(Teacher):
     def eval_plan(self) -> HostPlan:
         """Walk the answer path from S0 (or the best partial route when not converged)."""
         path = self.path or max(self.route.values(), key=len)
-        return self._route_plan(path, [], 0)
+        return route_plan(self.g, path, [], 0)
 
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
@@ -190,13 +180,3 @@ class LSTSTeacher(Teacher):
                 "converged_at": {f"{edges[i].src}->{edges[i].dst}": n
                                  for i, n in self.converged_at.items()},
                 "teacher_steps": self.steps}
-
-    def state_dict(self) -> dict:
-        d = {k: v for k, v in vars(self).items() if k not in ("g", "rng")}
-        d["rng"] = self.rng.bit_generator.state
-        return d
-
-    def load_state_dict(self, state: dict) -> None:
-        state = dict(state)
-        self.rng.bit_generator.state = state.pop("rng")
-        vars(self).update(state)

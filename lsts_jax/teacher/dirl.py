@@ -1,0 +1,122 @@
+"""DiRL (Jothimurugan et al. 2021) and DiRL^c as host-side Teachers over the abstract graph.
+
+Dijkstra with edge cost -log p_hat(e). The popped node v is settled; each out-edge v -> w with w
+unsettled is trained, one at a time, then its success p_hat is estimated from
+`eval_segments` rollouts of the frozen policy (those interactions count, like every other), and
+w is relaxed with cost c(v) - log p_hat. Episodes of an edge start at v: in chain mode by walking
+v's Dijkstra path from S0 with its learned policies, in `reached` mode from the stored states
+where the parent edge's rollouts reached v (episodes.GraphView), or from a hand-placed start.
+The run stops when a final node is settled; the answer is its Dijkstra path (the best product of
+success estimates).
+
+How long an edge trains is the only difference between the two: DiRL gives every edge a fixed
+budget of `edge_budget` interactions (DiRL's hand-tuned limit; the value here is ours, see
+config.py); DiRL^c (the LSTS paper's variant) trains it in chunks until the LSTS convergence
+test passes (success over its last W segments >= eta) or the edge budget, as a cap, runs out.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+from ..spec.graph import AbstractGraph
+from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rate
+
+
+class DiRLTeacher(Teacher):
+    def __init__(self, graph: AbstractGraph, *, edge_budget=5e5, convergent=False, eta=0.93,
+                 window=100, eval_segments=100, budget=5e7, reset_mode="reached"):
+        self.g = graph
+        self.edge_budget, self.convergent = edge_budget, convergent
+        self.eta, self.window, self.eval_segments = eta, window, eval_segments
+        self.budget, self.reset_mode = budget, reset_mode
+        self.cost = {graph.initial: 0.0}           # tentative Dijkstra costs
+        self.route = {graph.initial: []}           # node -> best edge path from q0 found so far
+        self.settled: list[int] = []
+        self.heap = [(0.0, graph.initial)]
+        self.todo: list[int] = []                  # out-edges of the last settled node
+        self.p_hat: dict[int, float] = {}
+        self.path: list[int] = []
+        self.edge, self.phase, self.spent = -1, "train", 0
+        self.seen = np.zeros(2)                    # (segments, successes) of the evaluation
+        self.steps = 0
+        self._next_edge()
+
+    # ------------------------------------------------------------------ Dijkstra
+    def _settle_next(self) -> bool:
+        """Pop the cheapest unsettled node; False when none is left or a final node settles."""
+        while self.heap:
+            c, v = heapq.heappop(self.heap)
+            if v in self.settled or c > self.cost[v]:
+                continue
+            self.settled.append(v)
+            if v in self.g.final:
+                self.path = self.route[v]
+                self.converged = self.done = True
+                return False
+            self.todo = [e for e in self.g.out_edges(v) if self.g.edges[e].dst not in self.settled]
+            return True
+        self.done = True
+        return False
+
+    def _next_edge(self) -> None:
+        while not self.todo:
+            if not self._settle_next():
+                self.edge = -1
+                return
+        self.edge, self.phase, self.spent = self.todo.pop(0), "train", 0
+
+    def _relax(self, e: int, p_hat: float) -> None:
+        edge = self.g.edges[e]
+        self.p_hat[e] = p_hat
+        c = self.cost[edge.src] - np.log(max(p_hat, 1e-6))
+        if c < self.cost.get(edge.dst, np.inf):
+            self.cost[edge.dst] = c
+            self.route[edge.dst] = self.route[edge.src] + [e]
+            heapq.heappush(self.heap, (c, edge.dst))
+
+    # ------------------------------------------------------------------ plans
+    def plan(self) -> HostPlan:
+        e = self.edge
+        if self.done or e < 0:
+            return route_plan(self.g, [], [], 0)
+        hp = edge_plan(self.g, self.route[self.g.edges[e].src], e, self.reset_mode)
+        if self.phase == "eval":
+            hp.trainable[:] = False
+        return hp
+
+    def eval_plan(self) -> HostPlan:
+        path = self.path or max(self.route.values(), key=len)
+        return route_plan(self.g, path, [], 0)
+
+    # ------------------------------------------------------------------ learning
+    def observe(self, r: ChunkResult) -> None:
+        self.steps += 1
+        self.interactions += int(r.steps)
+        e = self.edge
+        if self.done or e < 0:
+            return
+        self.spent += int(r.steps)
+        if self.phase == "train":
+            rate, n = window_rate(r, e, self.window)
+            passed = self.convergent and n >= self.window and rate >= self.eta
+            if passed or self.spent >= self.edge_budget:
+                self.phase, self.seen = "eval", np.zeros(2)
+        else:
+            self.seen += (r.segments[e], r.successes[e])
+            if self.seen[0] >= self.eval_segments:
+                self._relax(e, self.seen[1] / self.seen[0])
+                self._next_edge()
+        if self.interactions >= self.budget:
+            self.done = True
+
+    def summary(self) -> dict:
+        edges = self.g.edges
+        name = lambda i: f"{edges[i].src}->{edges[i].dst}"  # noqa: E731
+        return {"converged": self.converged, "interactions": self.interactions,
+                "path": [[edges[i].src, edges[i].dst] for i in self.path],
+                "settled": list(self.settled),
+                "p_hat": {name(i): p for i, p in self.p_hat.items()},
+                "teacher_steps": self.steps}

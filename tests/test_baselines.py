@@ -1,0 +1,144 @@
+"""The baselines' mechanics on tiny inputs: DiRL's Dijkstra order and budgets, TSCL's choice by
+|learning progress|, GSRS's potentials (host-side: no training), and each method end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lsts_jax.config import parse_config
+from lsts_jax.shaping import distance_potential, value_potential
+from lsts_jax.spec import compile_spec
+from lsts_jax.teacher.base import ChunkResult
+from lsts_jax.teacher.dirl import DiRLTeacher
+from lsts_jax.teacher.tscl import TSCLTeacher
+from lsts_jax.trainer import run
+from test_run import SMALL
+
+
+@pytest.fixture
+def compiled(grid_spec, grid_predicates):
+    return compile_spec(grid_spec, grid_predicates)
+
+
+def edge_id(graph, src, dst):
+    return [i for i, e in enumerate(graph.edges) if (e.src, e.dst) == (src, dst)][0]
+
+
+def chunk(k, edge, rate, n=100, steps=1000, window_rate=None):
+    """A chunk in which `edge` finished n segments at success `rate` (its whole window at
+    `window_rate`, default `rate`)."""
+    seg, succ = np.zeros(k), np.zeros(k)
+    seg[edge], succ[edge] = n, rate * n
+    window = np.zeros((k, 100), bool)
+    window[edge, :int(round(100 * (rate if window_rate is None else window_rate)))] = True
+    count = np.zeros(k, int)
+    count[edge] = n
+    return ChunkResult(seg, succ, succ * 0.5, window, count, n, 0, steps)
+
+
+def finish_edge(t, rate, steps):
+    """Train the current edge for `steps` interactions, then evaluate it at `rate`."""
+    e = t.edge
+    while t.edge == e and t.phase == "train":
+        t.observe(chunk(len(t.g.edges), e, 0.0, steps=steps))
+    assert t.phase == "eval"
+    t.observe(chunk(len(t.g.edges), e, rate, n=t.eval_segments))
+
+
+def test_dirl_settles_nodes_in_dijkstra_order(compiled):
+    g = compiled.graph
+    t = DiRLTeacher(g, edge_budget=3000, eval_segments=50, reset_mode="chain")
+    rates = {(0, 1): 0.9, (0, 2): 0.5, (1, 3): 0.2, (2, 3): 0.9, (3, 4): 0.95}
+    trained = []
+    while not t.done:
+        e = g.edges[t.edge]
+        trained.append((e.src, e.dst))
+        plan = t.plan()
+        assert plan.trainable[t.edge] and plan.start_node == 0   # chain: walk from S0
+        finish_edge(t, rates[e.src, e.dst], steps=1000)
+    # q1 (cost -log .9) settles before q2 (-log .5); q3 is reached cheapest through q2 (.45 >
+    # .18) although q1's edge to it was trained first
+    assert t.settled == [0, 1, 2, 3, 4]
+    assert trained == [(0, 1), (0, 2), (1, 3), (2, 3), (3, 4)]
+    assert t.converged and [(g.edges[i].src, g.edges[i].dst) for i in t.path] == \
+        [(0, 2), (2, 3), (3, 4)]
+    # every edge: 3 training chunks (the fixed budget) + 1 evaluation chunk, all counted
+    assert t.interactions == 5 * 4 * 1000
+
+
+def test_dirl_c_stops_an_edge_at_convergence_and_walks_the_parent_route(compiled):
+    g = compiled.graph
+    t = DiRLTeacher(g, edge_budget=1e9, convergent=True, eval_segments=50, reset_mode="chain")
+    first = t.edge
+    t.observe(chunk(len(g.edges), first, 0.5))
+    assert t.phase == "train"                              # 50 % over the window: not yet
+    t.observe(chunk(len(g.edges), first, 0.95))
+    assert t.phase == "eval"
+    plan = t.plan()
+    assert not plan.trainable.any()                        # evaluation rollouts train nothing
+    t.observe(chunk(len(g.edges), first, 0.95, n=50))
+    assert t.edge != first and first in t.p_hat
+    # after q0's edges, training an edge out of q1 walks q0 -> q1 first
+    t.observe(chunk(len(g.edges), t.edge, 0.95))
+    t.observe(chunk(len(g.edges), t.edge, 0.5, n=50))
+    out_of_1 = t.plan()
+    walk = np.flatnonzero(out_of_1.edge_probs.max(0))
+    assert edge_id(g, 0, 1) in walk and out_of_1.trainable[t.edge]
+
+
+def test_tscl_picks_the_largest_absolute_slope(compiled):
+    g = compiled.graph
+    t = TSCLTeacher(g, 0, variant="window", epsilon=0.0)
+    k = len(g.edges)
+    rising, falling = edge_id(g, 0, 1), edge_id(g, 0, 2)
+    for x in (0.1, 0.2, 0.3):
+        t.edge = rising
+        t.observe(chunk(k, rising, x))
+    for x in (0.9, 0.6, 0.3):
+        t.edge = falling
+        t.observe(chunk(k, falling, x))
+    assert t.q[rising] == pytest.approx(0.1) and t.q[falling] == pytest.approx(-0.3)
+    assert t.edge == falling                               # |-0.3| > |0.1|: forgetting counts
+    t.q[:] = 0.0
+    t.q[rising] = 0.5
+    assert t._choose() == rising
+
+
+def test_tscl_online_update_and_stop_on_a_learned_path(compiled):
+    g = compiled.graph
+    t = TSCLTeacher(g, 0, variant="online", epsilon=0.0, alpha=0.1)
+    e = edge_id(g, 0, 2)
+    t.edge = e
+    t.observe(chunk(len(g.edges), e, 0.4))
+    assert t.q[e] == pytest.approx(0.1 * 0.4)
+    for src, dst in ((0, 2), (2, 3), (3, 4)):
+        t.edge = edge_id(g, src, dst)
+        t.observe(chunk(len(g.edges), t.edge, 0.97))   # each edge's window is remembered
+    assert t.converged and [(g.edges[i].src, g.edges[i].dst) for i in t.path] == \
+        [(0, 2), (2, 3), (3, 4)]
+
+
+def test_gsrs_potentials_grow_toward_acceptance(compiled):
+    rm = compiled.reward_machine
+    d = distance_potential(rm, kappa=2.0)
+    assert d[rm.accepting[0]] == 0.0 and d[rm.sink] == -2.0 * (rm.distance[
+        rm.distance < rm.num_states].max() + 1)
+    assert d[rm.initial] == -2.0 * rm.distance[rm.initial]
+    v = value_potential(rm, gamma=0.9)
+    assert v[rm.accepting[0]] == 0.0 and v[rm.sink] == 0.0
+    # one step from acceptance is worth 1, each further step a factor 0.9
+    for u in range(rm.num_states):
+        if u != rm.sink and u not in rm.accepting:
+            assert v[u] == pytest.approx(0.9 ** (rm.distance[u] - 1))
+
+
+@pytest.mark.parametrize("method", ["dirl_c", "tscl", "gsrs"])
+def test_method_runs_end_to_end(method, tmp_path):
+    cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path),
+                                   "--budget", "4e4", "--edge-budget", "1e4",
+                                   "--eval-segments", "20", "--reset-mode", "chain"])
+    s = run(cfg)
+    assert s["method"] == method and len(s["trials"]) == 2
+    assert all(t["interactions"] >= 4e4 or t["converged"] for t in s["trials"])
+    assert json.loads((tmp_path / "summary.json").read_text())["method"] == method
