@@ -56,6 +56,7 @@ class RunConfig:
     eval_segments: int = 100          # DiRL: rollouts estimating an edge's success
     tscl_variant: str = "online"      # TSCL teacher: online | window | sampling
     tscl_selection: str = "epsilon"   # TSCL selection on |progress|: epsilon (0.1) | boltzmann
+    qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student (PPO): defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len

@@ -11,6 +11,7 @@ from typing import Callable
 
 from .episodes import GraphView, MachineView
 from .shaping import potential
+from .student.qrm import QRMStudent
 from .teacher.base import SingleTaskTeacher
 from .teacher.dirl import DiRLTeacher
 from .teacher.lsts import LSTSTeacher
@@ -26,6 +27,8 @@ class Method:
     max_learners: int | None = None   # policies trained at once (None: all); LSTS trains one
     # policies acting in one plan, from the graph (None: all); LSTS: a route plus its learner
     max_acting: Callable | None = None
+    # (domain, view, ppo config, run config, **limits) -> Student; None: the PPO Student
+    make_student: Callable | None = None
 
 
 def _graph_view(domain, compiled, cfg):
@@ -45,13 +48,17 @@ def _single_teacher(view, compiled, cfg, seed):
     return SingleTaskTeacher(1, view.num_policies, cfg.eta, cfg.window, cfg.budget)
 
 
-def _machine_view(machine_in_obs, shaped=False):
+def _machine_view(machine_in_obs, shaped=False, policy_per_state=False):
     def make(domain, compiled, cfg):
         rm = compiled.reward_machine
         shaping = potential(rm, cfg.potential, cfg.kappa, cfg.gamma_rs) if shaped else None
         return MachineView(domain, compiled, horizon=cfg.horizon, machine_in_obs=machine_in_obs,
-                           shaping=shaping, gamma=cfg.gamma)
+                           policy_per_state=policy_per_state, shaping=shaping, gamma=cfg.gamma)
     return make
+
+
+def _qrm_student(domain, view, ppo, cfg, **limits):
+    return QRMStudent(domain, view, ppo, importance_weight=cfg.qrm_is, **limits)
 
 
 def _dirl_teacher(convergent):
@@ -90,6 +97,9 @@ METHODS = {
                   _machine_view(machine_in_obs=False), _single_teacher),
     "rm_ppo": Method("rm_ppo", "QRM variant A: PPO on observation + reward-machine state",
                      _machine_view(machine_in_obs=True), _single_teacher),
+    "qrm": Method("qrm", "QRM variant B: a policy bank, one head per machine state, every step "
+                  "relabelled for every head", _machine_view(False, policy_per_state=True),
+                  _single_teacher, make_student=_qrm_student),
     "gsrs": Method("gsrs", "GSRS: automaton-distance potential shaping, machine state in obs",
                    _machine_view(machine_in_obs=True, shaped=True), _single_teacher),
 }

@@ -48,8 +48,12 @@ class Run:
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
-        self.student = Student(self.domain, self.view, cfg.ppo(), method.max_learners,
-                               method.max_acting and method.max_acting(self.compiled.graph))
+        limits = {"max_learners": method.max_learners,
+                  "max_acting": method.max_acting and method.max_acting(self.compiled.graph)}
+        if method.make_student is None:
+            self.student = Student(self.domain, self.view, cfg.ppo(), **limits)
+        else:
+            self.student = method.make_student(self.domain, self.view, cfg.ppo(), cfg, **limits)
         seeds = np.random.SeedSequence(cfg.seed).spawn(cfg.trials)
         self.trial_seeds = [int(s.generate_state(1)[0]) for s in seeds]
         self.teachers = [method.make_teacher(self.view, self.compiled, cfg, s)

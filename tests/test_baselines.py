@@ -3,8 +3,15 @@
 
 import json
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
+
+from corridor import corridor_domain
+from lsts_jax.episodes import MachineView, Plan
+from lsts_jax.student.ppo import PPOConfig
+from lsts_jax.student.qrm import QRMStudent
 
 from lsts_jax.config import parse_config
 from lsts_jax.shaping import distance_potential, value_potential
@@ -133,7 +140,29 @@ def test_gsrs_potentials_grow_toward_acceptance(compiled):
             assert v[u] == pytest.approx(0.9 ** (rm.distance[u] - 1))
 
 
-@pytest.mark.parametrize("method", ["dirl_c", "tscl", "gsrs"])
+def test_qrm_trains_heads_that_never_acted():
+    """Counterfactual relabelling: in a chunk where episodes never leave the machine's first
+    state (the horizon ends them first), the head of the second state still learns, and its
+    targets credit the step where its own acceptance would have happened."""
+    d = corridor_domain(length=9)
+    compiled = compile_spec("achieve mid_right ; achieve right", d.predicates)
+    view = MachineView(d, compiled, horizon=2, machine_in_obs=False, policy_per_state=True)
+    st = QRMStudent(d, view, PPOConfig(num_envs=8, rollout_len=16))
+    plans = jax.tree.map(lambda x: jnp.stack([x]), Plan(
+        jnp.zeros((1, view.num_policies)), jnp.ones(view.num_policies, bool), jnp.int32(0)))
+    carry = st.init_trials(jax.random.split(jax.random.PRNGKey(0), 1), plans)
+    before = jax.device_get(carry.params)
+    carry, stats = st.compiled_chunk()(carry, plans)
+    after = jax.device_get(carry.params)
+    rm = compiled.reward_machine
+    second = int(rm.delta[rm.initial, 1 << d.predicates.index("mid_right")])
+    assert stats.segments[0, second] == 0                  # the second head never acted
+    for a, b in zip(jax.tree.leaves(before), jax.tree.leaves(after)):
+        assert not np.array_equal(a[0, second], b[0, second])
+        np.testing.assert_array_equal(a[0, rm.accepting[0]], b[0, rm.accepting[0]])
+
+
+@pytest.mark.parametrize("method", ["dirl_c", "tscl", "gsrs", "qrm", "rm_ppo"])
 def test_method_runs_end_to_end(method, tmp_path):
     cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path),
                                    "--budget", "4e4", "--edge-budget", "1e4",

@@ -196,8 +196,13 @@ class Student:
                                                   f, m), fresh, moved)
         trans = dict(grid=grid, extra=extra, policy=pol, action=action, logp=logp, value=value,
                      reward=info.reward, done=info.seg_done, success=info.seg_success,
-                     episode_done=done, episode_success=info.episode_success)
+                     episode_done=done, episode_success=info.episode_success,
+                     **self._step_record(moved, term))
         return memory, nxt, trans
+
+    def _step_record(self, moved, terminated) -> dict:
+        """What a subclass's update needs of each step beyond PPO's (QRM: the labels)."""
+        return {}
 
     def rollout(self, params, plan, memory, slots, key):
         acting = self._acting(params, plan)
@@ -211,8 +216,9 @@ class Student:
         return memory, slots, traj
 
     # ------------------------------------------------------------------ update
-    def _targets(self, params, plan, traj, last_slots):
-        """Advantages and value targets ([T, B]); segments end at `done` (no bootstrap)."""
+    def _targets(self, params, plan, traj, last_slots) -> dict:
+        """Per-sample training targets: {"adv", "target"} ([T, B]); segments end at `done`
+        (no bootstrap)."""
         cfg = self.cfg
         last_value = self._act(self._acting(params, plan), last_slots)[-1]
         notdone = 1.0 - traj["done"].astype(jnp.float32)
@@ -230,12 +236,12 @@ class Student:
         _, (adv, ret) = jax.lax.scan(back, (zero, last_value, last_value),
                                      (traj["reward"], traj["value"], notdone), reverse=True)
         if cfg.advantage == "gae":
-            return adv, adv + traj["value"]
+            return {"adv": adv, "target": adv + traj["value"]}
         # the authors' variant: returns normalised per policy over the batch, A = G_norm - V
         pol, mask = traj["policy"], jnp.ones_like(ret, bool)
         mean, std = _per_policy_moments(ret, pol, mask, self.num_policies)
         g = (ret - mean[pol]) / (std[pol] + 1e-8)
-        return g - traj["value"], g
+        return {"adv": g - traj["value"], "target": g}
 
     def _learners(self, trainable):
         """(ids of up to max_learners trainable policies, which of those slots are in use, the
@@ -268,11 +274,11 @@ class Student:
     def update(self, params, opt_state, traj, last_slots, plan: Plan, key):
         cfg = self.cfg
         ids, valid, trainable = self._learners(plan.trainable)
-        adv, target = self._targets(params, plan, traj, last_slots)
         size = cfg.rollout_len * cfg.num_envs
-        flat = {name: traj[name].reshape((size,) + traj[name].shape[2:])
-                for name in ("grid", "extra", "policy", "action", "logp", "value")}
-        flat["adv"], flat["target"] = adv.reshape(-1), target.reshape(-1)
+        per_sample = {name: traj[name] for name in ("grid", "extra", "policy", "action", "logp",
+                                                    "value")}
+        per_sample.update(self._targets(params, plan, traj, last_slots))
+        flat = {name: x.reshape((size,) + x.shape[2:]) for name, x in per_sample.items()}
 
         def minibatch(c, idx):
             params, opt_state = c
