@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts bench-turtlebot-env clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small bench-turtlebot-env bench-panda-env clean
 
 install: $(STAMP)
 
@@ -35,8 +35,21 @@ bench-student: $(STAMP)
 bench-lsts: $(STAMP)
 	$(PY) benchmarks/bench_lsts.py
 
+# The paper's Table 1: every method x 10 trials on NineRooms (GPU scale), or 3 trials with a
+# 5e5 budget on a CPU; benchmarks/results/table1_<device>[_small].{json,md,png}
+table1: $(STAMP)
+	$(PY) benchmarks/table1.py
+
+table1-small: $(STAMP)
+	$(PY) benchmarks/table1.py --small
+
 bench-turtlebot-env: $(STAMP)
 	$(PY) -m benchmarks.bench_turtlebot_env
+
+# MJX Panda push vs brax's pusher; needs the mjx extra, installed here on top of EXTRAS.
+bench-panda-env: $(STAMP)
+	$(PY) -m pip install -q -e '.[$(EXTRAS),mjx]'
+	$(PY) -m benchmarks.bench_panda_env
 
 clean:
 	rm -rf .venv build dist *.egg-info

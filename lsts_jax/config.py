@@ -48,6 +48,8 @@ class RunConfig:
     signal: str = "return"            # return (paper) | progress (authors' code)
     sampler: str = "epsilon"          # epsilon-greedy | thompson
     eval_episodes: int = 200          # final evaluation of the chained policies from S0
+    eval_every: int = 0               # teacher steps between whole-task curve points (0: off)
+    curve_episodes: int = 50          # episodes per curve point (counted apart, as evaluation)
     # baselines (BASELINES.md)
     potential: str = "distance"       # GSRS: distance (Camacho et al.) | value (VI ablation)
     kappa: float = 1.0                # GSRS distance potential scale
@@ -100,9 +102,12 @@ class RunConfig:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
                      "minibatches", "allocated", "horizon", "window", "eval_episodes",
-                     "eval_segments"):
+                     "eval_segments", "curve_episodes"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
+        for name in ("eval_every", "checkpoint_every"):
+            if getattr(self, name) < 0:
+                bad(name, getattr(self, name), "must be 0 (off) or a positive integer")
         for name in ("budget", "edge_budget", "kappa"):
             if getattr(self, name) <= 0:
                 bad(name, getattr(self, name), "must be positive")

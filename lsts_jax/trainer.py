@@ -66,6 +66,8 @@ class Run:
         self.chunk = self.student.compiled_chunk(train=True)
         self.step = 0
         self.curves: list[dict] = []
+        self.eval_curve: list[dict] = []       # whole-task success from S0 every eval_every
+        self._eval_chunk = None
         self.out = cfg.out_dir
 
     def _sharding(self, num_trials: int):
@@ -112,6 +114,7 @@ class Run:
         state = {"step": self.step, "carry": jax.device_get(self.full_carry()),
                  "live": self.live,
                  "teachers": [t.state_dict() for t in self.teachers], "curves": self.curves,
+                 "eval_curve": self.eval_curve,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
         runio.write_bytes(self._ckpt_path(), pickle.dumps(state))
@@ -124,6 +127,7 @@ class Run:
         except (OSError, pickle.UnpicklingError, EOFError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]
+        self.eval_curve = state["eval_curve"]
         self._running(state["carry"], state["live"])
         for t, s in zip(self.teachers, state["teachers"]):
             t.load_state_dict(s)
@@ -175,6 +179,11 @@ class Run:
             if cfg.progress:
                 self._progress(time.time() - t0)
             self._compact()
+            if cfg.eval_every and self.step % cfg.eval_every == 0:
+                success = self.evaluate(cfg.curve_episodes)[0]
+                self.eval_curve.append({"step": self.step, "success": success.tolist(),
+                                        "interactions": [t.interactions
+                                                         for t in self.teachers]})
             if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                 self.save_checkpoint()
         if cfg.progress:
@@ -190,8 +199,9 @@ class Run:
         print(line[:200], end="", file=sys.stderr, flush=True)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Whole-task success from S0 of each trial's answer, over >= eval_episodes episodes,
+    def evaluate(self, episodes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Whole-task success from S0 of each trial's answer, over >= `episodes` (default
+        eval_episodes) episodes, on a copy of the carry (training goes on unchanged),
         sampling actions as in training (argmax policies can loop forever on a no-op in these
         deterministic grids). Returns per trial (success rate, evaluation interactions, and
         per policy the success rate of its segments: float[T, K], NaN where it never acted)."""
@@ -199,11 +209,13 @@ class Run:
         plan = self._plans("eval_plan", everyone)   # a new plan restarts episodes from S0
         carry = place(jax.tree.map(jnp.asarray, self.full_carry()),
                       self._sharding(self.cfg.trials))
-        chunk = self.student.compiled_chunk(train=False)
+        if self._eval_chunk is None:
+            self._eval_chunk = self.student.compiled_chunk(train=False)
+        chunk, episodes = self._eval_chunk, episodes or self.cfg.eval_episodes
         eps, wins, steps = (np.zeros(self.cfg.trials) for _ in range(3))
         segments, seg_wins = (np.zeros((self.cfg.trials, self.view.num_policies))
                               for _ in range(2))
-        while eps.min() < self.cfg.eval_episodes:
+        while eps.min() < episodes:
             carry, s = chunk(carry, plan)
             s = jax.device_get(s)
             eps += s.episodes
@@ -257,6 +269,9 @@ class Run:
             rows = [c for c in self.curves if c["trial"] == i]
             arrays[f"trial{i}_interactions"] = np.array([c["interactions"] for c in rows])
             arrays[f"trial{i}_success"] = np.array([c["success"] for c in rows]).reshape(-1, k)
+        if self.eval_curve:
+            arrays["eval_interactions"] = np.array([c["interactions"] for c in self.eval_curve])
+            arrays["eval_success"] = np.array([c["success"] for c in self.eval_curve])
         runio.write_npz(os.path.join(self.out, "curves.npz"), **arrays)
 
     def _plots(self, summary):
