@@ -29,6 +29,7 @@ class RunConfig:
     # what to run
     domain: str = "gridworld"
     map: str = "nine_rooms"           # gridworld map (nine_rooms: the paper's)
+    domain_options: str = ""          # the domain factory's options: "observation=depth,width=64"
     method: str = "lsts"
     spec: str = ""                    # empty: the domain's default specification
     trials: int = 10
@@ -92,6 +93,7 @@ class RunConfig:
             bad("domain", self.domain, f"choose one of {', '.join(domain_names())}")
         if self.method not in METHODS:
             bad("method", self.method, f"choose one of {', '.join(sorted(METHODS))}")
+        self.domain_kwargs()
         choices = {"reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
                    "potential": ("distance", "value"),
@@ -119,6 +121,25 @@ class RunConfig:
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             bad("hidden", self.hidden, "must be positive layer widths like 64,64")
         return self
+
+    def domain_kwargs(self) -> dict:
+        """The domain factory's keyword arguments: `map` for the gridworld, then
+        `domain_options` ("key=value,..." with YAML scalars), checked against the factory."""
+        import yaml
+
+        from .domain import domain_parameters
+        kwargs = {"map": self.map} if self.domain == "gridworld" else {}
+        for item in filter(None, (x.strip() for x in self.domain_options.split(","))):
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise ConfigError(f"--domain-options: expected key=value, got {item!r}")
+            kwargs[key.strip()] = yaml.safe_load(value)
+        accepted = domain_parameters(self.domain)
+        unknown = sorted(set(kwargs) - set(accepted))
+        if unknown:
+            raise ConfigError(f"--domain-options: domain {self.domain!r} has no option "
+                              f"{unknown[0]!r} (it takes: {', '.join(accepted) or 'none'})")
+        return kwargs
 
     @property
     def out_dir(self) -> str:

@@ -8,10 +8,21 @@ knows nothing of sub-tasks; everything about rewards lives in lsts_jax.episodes.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import jax
+
+
+@dataclass(frozen=True)
+class GoalSpec:
+    """A goal predicate as hindsight relabelling (student/her.py) sees it: the predicate holds
+    exactly when ``||achieved(obs) - obs[..., desired]|| < threshold``. The desired goal must be
+    a slice of the observation vector, so that a relabelled goal can be written into it."""
+    achieved: Callable[[jax.Array], jax.Array]   # obs [..., D] -> achieved goal [..., G]
+    desired: slice                                # obs[..., desired]: the desired goal [..., G]
+    threshold: float
 
 
 @dataclass(frozen=True)
@@ -26,6 +37,9 @@ class Domain:
     # teleport(key, node) -> env state at node `node` of the default spec's graph; None if the
     # domain has no hand-placed starts.
     teleport: Callable[[jax.Array, jax.Array], Any] | None = None
+    # goals[predicate name]: how that predicate compares an achieved and a desired goal in the
+    # observation; None (or a missing name) where hindsight relabelling does not apply.
+    goals: dict[str, GoalSpec] | None = None
     notes: dict = field(default_factory=dict)
 
     def labels(self, state) -> jax.Array:
@@ -59,6 +73,12 @@ def make_domain(name: str, **kwargs) -> Domain:
     if name not in _REGISTRY:
         raise ValueError(f"unknown domain {name!r}; known domains: {', '.join(sorted(_REGISTRY))}")
     return _REGISTRY[name](**kwargs)
+
+
+def domain_parameters(name: str) -> list[str]:
+    """The options (keyword arguments) of domain `name`'s factory."""
+    domain_names()
+    return list(inspect.signature(_REGISTRY[name]).parameters)
 
 
 def domain_names() -> list[str]:

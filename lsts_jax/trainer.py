@@ -43,8 +43,7 @@ def _stack(plans: list[HostPlan]) -> Plan:
 class Run:
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
-        self.domain = make_domain(cfg.domain, **({"map": cfg.map}
-                                                 if cfg.domain == "gridworld" else {}))
+        self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
@@ -246,7 +245,8 @@ class Run:
         inter = np.array([t["interactions"] for t in trials], float)
         fs = np.array([t["final_success"] for t in trials])
         summary = {"domain": cfg.domain, "method": cfg.method,
-                   "settings": {"map": cfg.map, "reset_mode": cfg.reset_mode,
+                   "settings": {"domain_options": cfg.domain_kwargs(),
+                                "reset_mode": cfg.reset_mode,
                                 "allocated": cfg.allocated,
                                 "network": f"{cfg.torso} {list(cfg.hidden)}",
                                 "chunk_interactions": cfg.chunk_interactions,

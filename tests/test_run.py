@@ -112,6 +112,8 @@ def test_lfs_runs(tmp_path):
     (["--eta", "1.5"], "--eta: must lie in [0, 1]"),
     (["--spec", "achieve dor_open"], "unknown predicate 'dor_open'"),
     (["--map", "atlantis"], "unknown gridworld map 'atlantis'"),
+    (["--domain", "turtlebot", "--domain-options", "foo=1"], "domain 'turtlebot' has no option"),
+    (["--domain-options", "view_size"], "expected key=value, got 'view_size'"),
     (["--resume", "/nonexistent"], "--resume: /nonexistent/config.json is missing"),
 ])
 def test_bad_options_exit_2(args, fragment, tmp_path):
