@@ -45,6 +45,7 @@ class RunConfig:
     epsilon: float = 0.5
     window: int = 100                 # W: episodes in the convergence window
     eta: float = 0.93                 # success threshold of the convergence test
+    eta_per_path: bool = False        # eta bounds a whole path: each edge needs eta^(1/depth)
     tau: float = -1.0                 # plateau |g_t - g_(t-1)| < tau; negative: off (code)
     signal: str = "return"            # return (paper) | progress (authors' code)
     sampler: str = "epsilon"          # epsilon-greedy | thompson

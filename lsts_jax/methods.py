@@ -31,6 +31,13 @@ class Method:
     make_student: Callable | None = None
 
 
+def edge_eta(cfg, graph) -> float:
+    """The success threshold of one edge's convergence test: eta itself (the authors' code),
+    or with `eta_per_path` eta ** (1 / depth), so that a path of converged edges reaches a final
+    node with probability about eta (the paper's problem statement, property (ii))."""
+    return cfg.eta ** (1.0 / graph.depth) if cfg.eta_per_path else cfg.eta
+
+
 def _graph_view(domain, compiled, cfg):
     return GraphView(domain, compiled, allocated=cfg.allocated, reset_mode=cfg.reset_mode)
 
@@ -38,7 +45,8 @@ def _graph_view(domain, compiled, cfg):
 def _lsts_teacher(continuing):
     def make(view, compiled, cfg, seed):
         return LSTSTeacher(compiled.graph, seed, alpha=cfg.alpha, epsilon=cfg.epsilon,
-                           window=cfg.window, eta=cfg.eta, tau=cfg.tau, signal=cfg.signal,
+                           window=cfg.window, eta=edge_eta(cfg, compiled.graph), tau=cfg.tau,
+                           signal=cfg.signal,
                            sampler=cfg.sampler, budget=cfg.budget, reset_mode=cfg.reset_mode,
                            continuing=continuing)
     return make
@@ -64,14 +72,16 @@ def _qrm_student(domain, view, ppo, cfg, **limits):
 def _dirl_teacher(convergent):
     def make(view, compiled, cfg, seed):
         return DiRLTeacher(compiled.graph, edge_budget=cfg.edge_budget, convergent=convergent,
-                           eta=cfg.eta, window=cfg.window, eval_segments=cfg.eval_segments,
+                           eta=edge_eta(cfg, compiled.graph), window=cfg.window,
+                           eval_segments=cfg.eval_segments,
                            budget=cfg.budget, reset_mode=cfg.reset_mode)
     return make
 
 
 def _tscl_teacher(view, compiled, cfg, seed):
     return TSCLTeacher(compiled.graph, seed, variant=cfg.tscl_variant,
-                       selection=cfg.tscl_selection, eta=cfg.eta, window=cfg.window,
+                       selection=cfg.tscl_selection, eta=edge_eta(cfg, compiled.graph),
+                       window=cfg.window,
                        budget=cfg.budget, reset_mode=cfg.reset_mode)
 
 
