@@ -32,7 +32,7 @@ class Domain:
     params: Any                    # env params pytree (static map, max steps, ...)
     predicates: tuple[str, ...]    # label order of env.labels(state, params) -> bool[P]
     spec: str                      # the domain's default specification (text syntax)
-    num_actions: int
+    num_actions: int               # discrete: how many actions; continuous: the dimension
     features: Callable[[Any], tuple[jax.Array, jax.Array]]  # obs -> (grid[H,W,C], extra[D])
     # teleport(key, node) -> env state at node `node` of the default spec's graph; None if the
     # domain has no hand-placed starts.
@@ -40,6 +40,7 @@ class Domain:
     # goals[predicate name]: how that predicate compares an achieved and a desired goal in the
     # observation; None (or a missing name) where hindsight relabelling does not apply.
     goals: dict[str, GoalSpec] | None = None
+    continuous: bool = False       # actions in [-1, 1]^num_actions (a squashed Gaussian)
     notes: dict = field(default_factory=dict)
 
     def labels(self, state) -> jax.Array:

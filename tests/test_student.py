@@ -1,13 +1,18 @@
 """The Student and the task layer on a tiny corridor (tests/corridor.py)."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.stats import norm
 
 from corridor import corridor_domain
+from pointmass import pointmass_domain
 from lsts_jax.episodes import GraphView, MachineView, Plan, draw
 from lsts_jax.spec import compile_spec
+from lsts_jax.student.distributions import SquashedGaussian
 from lsts_jax.student.ppo import PPOConfig, Student
 
 CFG = PPOConfig(num_envs=16, rollout_len=32, updates_per_chunk=4, lr=1e-3)
@@ -123,6 +128,23 @@ def test_only_acting_policies_run_and_give_the_same_numbers():
     lean.check_plans(stack(plan, 1))
     with pytest.raises(RuntimeError, match="max_acting=2"):
         lean.check_plans(stack(both, 1))
+
+
+def test_squashed_gaussian_density_and_continuous_ppo():
+    """log pi of tanh(u) is the Gaussian density less the tanh Jacobian; PPO with it learns a
+    continuous reach task (the point mass of tests/pointmass.py: get east of x = 0.8)."""
+    dist = SquashedGaussian(2)
+    out = jnp.array([0.3, -0.2, np.log(0.5), np.log(2.0)])
+    u, logp = dist.sample(jax.random.PRNGKey(0), jnp.broadcast_to(out, (5, 4)))
+    mean, std = np.array([0.3, -0.2]), np.array([0.5, 2.0])
+    want = (norm.logpdf(np.asarray(u), mean, std) - np.log(1 - np.tanh(np.asarray(u)) ** 2 + 1e-6))
+    np.testing.assert_allclose(np.asarray(logp), want.sum(-1), rtol=1e-4)
+    d = dataclasses.replace(pointmass_domain("achieve east"), continuous=True)
+    view = GraphView(d, compile_spec(d.spec, d.predicates), allocated=30)
+    st = Student(d, view, CFG)
+    assert isinstance(st.dist, SquashedGaussian)
+    carry, hist = train(st, route_plan(view, {0: 0}, [True]), chunks=8)
+    assert np.asarray(carry.outcomes)[0, 0].mean() >= 0.9
 
 
 def test_trials_are_independent_of_batching():

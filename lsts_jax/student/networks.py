@@ -59,7 +59,8 @@ class _CNNTorso(nn.Module):
 
 
 class ActorCritic(nn.Module):
-    """(grid, extra) -> (logits[A], value). `grid` is float[H, W, C]; `extra` a float vector
+    """(grid, extra) -> (actor output[num_actions], value); the actor output is what the
+    action distribution reads (student/distributions.py: logits, or mean and log-std). `grid` is float[H, W, C]; `extra` a float vector
     (agent direction, carried item, machine state one-hot, ...) joined after the torso."""
     num_actions: int
     torso: str = "mlp"

@@ -31,7 +31,8 @@ import numpy as np
 import optax
 from flax import struct
 
-from ..episodes import Plan, draw, ring_push
+from ..episodes import Plan, ring_push
+from .distributions import for_domain
 from .networks import ActorCritic, apply_members, init_stacked, membership
 
 ADVANTAGES = ("gae", "mc")
@@ -109,7 +110,8 @@ class Student:
         training more than `max_learners` policies trains only the first ones; a plan with more
         than `max_acting` acting policies is refused (`check_plans`)."""
         self.domain, self.view, self.cfg = domain, view, config
-        self.net = ActorCritic(domain.num_actions, config.torso, tuple(config.hidden))
+        self.dist = for_domain(domain)
+        self.net = ActorCritic(self.dist.head_size, config.torso, tuple(config.hidden))
         self.tx = optax.adam(config.lr, eps=1e-5)
         obs, _ = domain.reset(jax.random.PRNGKey(0))
         grid, extra = domain.features(obs)
@@ -181,11 +183,10 @@ class Student:
         k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
         n = self.cfg.num_envs
         grid, extra, pol, logits, value = self._act(acting, slots)
-        logp_all = jax.nn.log_softmax(logits)
-        action = draw(k_act, jnp.exp(logp_all))
-        logp = jnp.take_along_axis(logp_all, action[:, None], -1)[:, 0]
+        action, logp = self.dist.sample(k_act, logits)
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
-                                                       slots.env_state, action)
+                                                       slots.env_state,
+                                                       self.dist.env_action(action))
         moved, info = jax.vmap(self.view.after_step, in_axes=(0, 0, 0, 0, 0, None))(
             jax.random.split(k_task, n), slots, state, obs, term, plan)
         memory = self.view.remember(memory, slots, info, moved)
@@ -258,8 +259,7 @@ class Student:
         count = jnp.maximum(member.sum(1), 1.0)
         chosen = jax.tree.map(lambda p: p[ids], params)
         logits, value = apply_members(self.net, chosen, batch["grid"], batch["extra"], member)
-        logp_all = jax.nn.log_softmax(logits)
-        logp = jnp.take_along_axis(logp_all, batch["action"][:, None], -1)[:, 0]
+        logp = self.dist.log_prob(logits, batch["action"])
         mean = (member * batch["adv"]).sum(1) / count
         std = jnp.sqrt((member * (batch["adv"] - mean[:, None]) ** 2).sum(1) / count)
         adv = ((batch["adv"] - mean[:, None]) / (std[:, None] + 1e-8) * member).sum(0)
@@ -267,7 +267,7 @@ class Student:
         pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip, 1 + cfg.clip) * adv)
         v_clip = batch["value"] + jnp.clip(value - batch["value"], -cfg.clip, cfg.clip)
         vf = 0.5 * jnp.maximum((value - batch["target"]) ** 2, (v_clip - batch["target"]) ** 2)
-        ent = -(jnp.exp(logp_all) * logp_all).sum(-1)
+        ent = self.dist.entropy(logits)
         per_sample = pg + cfg.vf_coef * vf - cfg.ent_coef * ent
         return jnp.sum(member * per_sample / count[:, None])
 

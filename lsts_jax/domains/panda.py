@@ -1,0 +1,38 @@
+"""Panda push (`panda`): a 7-DoF arm on MuJoCo MJX pushes two cubes to their targets, the paper's
+manipulation domain (envs/panda, docs/PANDA.md).
+
+Spec `achieve p1 ; achieve p2`; 50 control steps allocated per sub-task (``notes["allocated"]``,
+the run's ``--allocated`` decides). The action is continuous, Box(4) in [-1, 1] (end-effector
+displacement and gripper), so ``num_actions`` is the action's dimension and the domain needs a
+continuous-control Student. MuJoCo and MJX (the ``mjx`` extra) are imported inside the factory,
+so the registry imports, and lists `panda`, without them.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from ..domain import Domain, register
+
+PANDA_SPEC = "achieve p1 ; achieve p2"
+STEPS_PER_SUBTASK = 50
+
+
+def vector_features(obs):
+    """Vector observation [..., D] -> (grid [..., 1, 1, D], extra [..., 0]): the whole vector as a
+    one-pixel image whose channels are the features. The mlp torso flattens the grid to the
+    vector itself; a cnn torso sees D channels at one pixel (its convolutions act as dense
+    layers); and `extra` stays free for what the task layer appends (a machine state)."""
+    return obs[..., None, None, :], jnp.zeros(obs.shape[:-1] + (0,), obs.dtype)
+
+
+@register("panda")
+def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK) -> Domain:
+    """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step."""
+    from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
+
+    env = PandaPush(substeps=substeps, max_steps=2 * allocated)
+    return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
+                  env.num_actions, vector_features,
+                  notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
+                         "substeps": substeps, "control_dt_s": env.control_dt})
