@@ -61,7 +61,11 @@ class RunConfig:
     tscl_variant: str = "online"      # TSCL teacher: online | window | sampling
     tscl_selection: str = "epsilon"   # TSCL selection on |progress|: epsilon (0.1) | boltzmann
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
-    # student (PPO): defaults are PPOConfig's (student/ppo.py says where each comes from)
+    # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
+    # settings are HERConfig's defaults, student/her.py, but for num_envs, window and her_algo)
+    student: str = "ppo"
+    her_algo: str = "ddpg"            # ddpg (the paper's) | sac
+    # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
     chunk_updates: int = _PPO.updates_per_chunk   # x = chunk_updates * rollout_len * num_envs
@@ -95,7 +99,10 @@ class RunConfig:
         if self.method not in METHODS:
             bad("method", self.method, f"choose one of {', '.join(sorted(METHODS))}")
         self.domain_kwargs()
-        choices = {"reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
+        if self.student == "her" and METHODS[self.method].make_student is not None:
+            bad("student", self.student, f"method {self.method} needs the PPO student")
+        choices = {"student": ("ppo", "her"), "her_algo": ("ddpg", "sac"),
+                   "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
                    "potential": ("distance", "value"),
                    "tscl_variant": ("online", "window", "sampling"),
@@ -148,7 +155,13 @@ class RunConfig:
 
     @property
     def chunk_interactions(self) -> int:
+        if self.student == "her":
+            return self.her().chunk_interactions
         return self.chunk_updates * self.rollout_len * self.num_envs
+
+    def her(self):
+        from .student.her import HERConfig
+        return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window)
 
     def ppo(self) -> PPOConfig:
         same = ({f.name for f in fields(PPOConfig)} & {f.name for f in fields(RunConfig)}) - {"hidden"}

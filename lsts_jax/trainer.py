@@ -30,6 +30,7 @@ from .episodes import Plan
 from .methods import METHODS
 from .sharding import place, trial_sharding
 from .spec import compile_spec
+from .student.her import HERStudent
 from .student.ppo import Student
 from .teacher.base import ChunkResult, HostPlan, window_rate
 
@@ -49,7 +50,9 @@ class Run:
         self.view = method.make_view(self.domain, self.compiled, cfg)
         limits = {"max_learners": method.max_learners,
                   "max_acting": method.max_acting and method.max_acting(self.compiled.graph)}
-        if method.make_student is None:
+        if cfg.student == "her":
+            self.student = HERStudent(self.domain, self.view, cfg.her(), **limits)
+        elif method.make_student is None:
             self.student = Student(self.domain, self.view, cfg.ppo(), **limits)
         else:
             self.student = method.make_student(self.domain, self.view, cfg.ppo(), cfg, **limits)
@@ -202,8 +205,9 @@ class Run:
         """Whole-task success from S0 of each trial's answer, over >= `episodes` (default
         eval_episodes) episodes, on a copy of the carry (training goes on unchanged),
         sampling actions as in training (argmax policies can loop forever on a no-op in these
-        deterministic grids). Returns per trial (success rate, evaluation interactions, and
-        per policy the success rate of its segments: float[T, K], NaN where it never acted)."""
+        deterministic grids; the HER Student acts without exploration noise). Returns per
+        trial (success rate, evaluation interactions, and per policy the success rate of its
+        segments: float[T, K], NaN where it never acted)."""
         everyone = range(self.cfg.trials)
         plan = self._plans("eval_plan", everyone)   # a new plan restarts episodes from S0
         carry = place(jax.tree.map(jnp.asarray, self.full_carry()),

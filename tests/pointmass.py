@@ -63,4 +63,4 @@ def pointmass_domain(spec="achieve reached", speed=0.2, radius=0.1):
     goals = {"reached": GoalSpec(position, GOAL1, radius),
              "reached2": GoalSpec(position, GOAL2, radius)}
     return Domain("pointmass", PointMass(), params, PointMass.predicate_names, spec, 2,
-                  vector_features, goals=goals)
+                  vector_features, goals=goals, continuous=True)

@@ -319,6 +319,9 @@ class HERStudent(Student):
         """As `Student`: `max_learners` policies train at once at most, `max_acting` act at
         once at most (`check_plans`). Student.__init__ is not called: it builds PPO's network
         and optimiser; the inherited methods need only the attributes set here."""
+        if not domain.continuous:
+            raise ValueError(f"the HER Student needs continuous actions; domain {domain.name!r} "
+                             "has discrete ones: use the PPO Student")
         self.domain, self.view, self.cfg = domain, view, config
         self.num_policies = view.num_policies
         self.max_learners = min(max_learners or view.num_policies, view.num_policies)
@@ -387,7 +390,8 @@ class HERStudent(Student):
     def _empty_replay(self, slots) -> Replay:
         s, n = self.cfg.buffer_rows, self.cfg.num_envs
         vx = jax.vmap(self.view.extra)(slots)
-        like = {"obs": jnp.zeros_like(slots.obs), "next_obs": jnp.zeros_like(slots.obs), "vx": vx, "next_vx": vx,
+        obs = jnp.zeros_like(slots.obs)
+        like = {"obs": obs, "next_obs": obs, "vx": vx, "next_vx": vx,
                 "action": jnp.zeros((n, self.domain.num_actions), jnp.float32),
                 "policy": jnp.zeros(n, jnp.int32), "success": jnp.zeros(n, bool),
                 "spoiled": jnp.zeros(n, bool), "start": jnp.full(n, -1, jnp.int32)}
@@ -443,11 +447,11 @@ class HERStudent(Student):
         memory, moved, nxt, info, term = self._advance(plan, memory, slots, action, k_step)
         timeout = (slots.t_seg + 1 >= self.time_limit) & ~term
         spoiled = info.seg_done & ~info.seg_success & ~timeout
-        trans = dict(obs=slots.obs, next_obs=moved.obs, vx=vx,
-                     next_vx=jax.vmap(self.view.extra)(moved), x=x, action=action, policy=pol,
-                     t_seg=slots.t_seg, reward=info.reward, done=info.seg_done,
-                     success=info.seg_success, spoiled=spoiled, episode_done=info.episode_done,
-                     episode_success=info.episode_success)
+        trans = {"obs": slots.obs, "next_obs": moved.obs, "vx": vx,
+                 "next_vx": jax.vmap(self.view.extra)(moved), "x": x, "action": action,
+                 "policy": pol, "t_seg": slots.t_seg, "reward": info.reward,
+                 "done": info.seg_done, "success": info.seg_success, "spoiled": spoiled,
+                 "episode_done": info.episode_done, "episode_success": info.episode_success}
         return memory, nxt, trans
 
     def collect(self, carry: HERCarry, plan: Plan, key, train: bool):
@@ -537,9 +541,8 @@ class HERStudent(Student):
         return batch, {"row": row, "col": col, "future": future, "relabelled": relabel}
 
     # ------------------------------------------------------------------ update
-    def _gradient_step(self, learner, batch, key):
-        """One Adam step of one learner (params, target, opt_state, norm) on its batch."""
-        params, target, opt_state, norm = learner
+    def _gradient_step(self, params, opt_state, target, norm, batch, key):
+        """One Adam step of one learner's networks on its batch: (params, opt_state)."""
         batch = batch | {"x": self._normalise(norm, batch["x"]),
                          "x2": self._normalise(norm, batch["x2"])}
         grads = jax.grad(self.algo.loss)(params, target, batch, key)
@@ -547,7 +550,7 @@ class HERStudent(Student):
         for name, tx in self.algo.tx.items():
             updates, new_opt[name] = tx.update(grads[name], opt_state[name], params[name])
             new_params[name] = optax.apply_updates(params[name], updates)
-        return new_params, target, new_opt, norm
+        return new_params, new_opt
 
     def _polyak(self, params, target):
         p = self.cfg.polyak
@@ -556,35 +559,34 @@ class HERStudent(Student):
 
     def learn(self, carry: HERCarry, traj, plan: Plan, key) -> HERCarry:
         """Store the rollout, then batches_per_cycle steps of the plan's learners and their
-        target update; only learners with stored transitions change."""
+        target update; only learners with stored transitions change, frozen policies are
+        not touched."""
         replay = self.store(carry.replay, traj)
         ids, valid, _ = self._learners(plan.trainable)
+        m = ids.shape[0]
         cdf = self._cdf(replay, ids)
-        ready = valid & (cdf[:, -1] > 0)
-        take = lambda tree: jax.tree.map(lambda a: a[ids], tree)  # noqa: E731
-        flat = lambda name: traj[name].reshape((-1,) + traj[name].shape[2:])  # noqa: E731
-        norm = self._count(take(carry.norm), flat("x"), ids, valid, flat("policy"))
-        learner = (take(carry.params), take(carry.target), take(carry.opt_state), norm)
 
-        def step(learner, k):
+        def take(tree):
+            return jax.tree.map(lambda a: a[ids], tree)
+        norm = self._count(take(carry.norm), traj["x"].reshape(-1, self.input_dim), ids, valid,
+                           traj["policy"].reshape(-1))
+        target = take(carry.target)
+
+        def step(nets, k):
             k_batch, k_loss = jax.random.split(k)
-            m = ids.shape[0]
             batch, _ = jax.vmap(self.sample, in_axes=(None, 0, 0, 0))(
                 replay, cdf, ids, jax.random.split(k_batch, m))
-            return jax.vmap(self._gradient_step)(learner, batch,
+            return jax.vmap(self._gradient_step)(*nets, target, norm, batch,
                                                  jax.random.split(k_loss, m)), None
 
-        learner, _ = jax.lax.scan(step, learner, jax.random.split(key, self.cfg.batches_per_cycle))
-        params, _, opt_state, norm = learner
-        learner = (params, self._polyak(params, learner[1]), opt_state, norm)
-        rows = jnp.where(ready, ids, self.num_policies)      # out of range: dropped
-
-        def put(full, sub):
-            return jax.tree.map(lambda f, s: f.at[rows].set(s, mode="drop"), full, sub)
-        params, target, opt_state, norm = (put(full, sub) for full, sub in zip(
-            (carry.params, carry.target, carry.opt_state, carry.norm), learner))
-        return carry.replace(params=params, target=target, opt_state=opt_state, norm=norm,
-                             replay=replay)
+        (params, opt_state), _ = jax.lax.scan(step, (take(carry.params), take(carry.opt_state)),
+                                              jax.random.split(key, self.cfg.batches_per_cycle))
+        learned = {"params": params, "target": self._polyak(params, target),
+                   "opt_state": opt_state, "norm": norm}
+        rows = jnp.where(valid & (cdf[:, -1] > 0), ids, self.num_policies)  # else dropped
+        return carry.replace(replay=replay, **{
+            name: jax.tree.map(lambda full, new: full.at[rows].set(new, mode="drop"),
+                               getattr(carry, name), sub) for name, sub in learned.items()})
 
     # ------------------------------------------------------------------ the chunk
     def train_chunk(self, carry: HERCarry, plan: Plan, train: bool = True):

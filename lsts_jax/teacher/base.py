@@ -73,6 +73,11 @@ class Teacher:
         """The plan whose episodes from S0 measure final whole-task success."""
         raise NotImplementedError
 
+    def _count(self, r: ChunkResult) -> None:
+        """Every chunk's interactions count, whatever the teacher does with it."""
+        self.steps += 1
+        self.interactions += int(r.steps)
+
     def summary(self) -> dict:
         return {}
 
@@ -88,6 +93,16 @@ class Teacher:
         if "rng" in state:
             self.rng.bit_generator.state = state.pop("rng")
         vars(self).update(state)
+
+
+class RouteTeacher(Teacher):
+    """A teacher over the abstract graph that keeps a learned route per reached node (`route`)
+    and answers with a q0 -> F path (`path`)."""
+
+    def eval_plan(self) -> HostPlan:
+        """Walk the answer path from S0 (or the longest route when not converged)."""
+        path = self.path or max(self.route.values(), key=len)
+        return route_plan(self.g, path, [], 0)
 
 
 class SingleTaskTeacher(Teacher):
@@ -108,8 +123,7 @@ class SingleTaskTeacher(Teacher):
     eval_plan = plan
 
     def observe(self, r: ChunkResult) -> None:
-        self.steps += 1
-        self.interactions += int(r.steps)
+        self._count(r)
         self.recent.append((float(r.episode_successes), float(r.episodes)))
         while len(self.recent) > 1 and sum(e for _, e in self.recent[1:]) >= self.window:
             self.recent.pop(0)

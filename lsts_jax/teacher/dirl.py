@@ -22,10 +22,10 @@ import heapq
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rate
+from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan, window_rate
 
 
-class DiRLTeacher(Teacher):
+class DiRLTeacher(RouteTeacher):
     def __init__(self, graph: AbstractGraph, *, edge_budget=5e5, convergent=False, eta=0.93,
                  window=100, eval_segments=100, budget=5e7, reset_mode="reached"):
         self.g = graph
@@ -87,14 +87,9 @@ class DiRLTeacher(Teacher):
             hp.trainable[:] = False
         return hp
 
-    def eval_plan(self) -> HostPlan:
-        path = self.path or max(self.route.values(), key=len)
-        return route_plan(self.g, path, [], 0)
-
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
-        self.steps += 1
-        self.interactions += int(r.steps)
+        self._count(r)
         e = self.edge
         if self.done or e < 0:
             return

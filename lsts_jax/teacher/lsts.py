@@ -25,10 +25,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rate
+from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan, window_rate
 
 
-class LSTSTeacher(Teacher):
+class LSTSTeacher(RouteTeacher):
     def __init__(self, graph: AbstractGraph, seed: int, *, alpha=0.1, epsilon=0.5, window=100,
                  eta=0.93, tau=-1.0, signal="return", sampler="epsilon", budget=5e7,
                  reset_mode="chain", continuing=False):
@@ -97,15 +97,9 @@ class LSTSTeacher(Teacher):
                 todo += [self.g.edges[x].dst for x in nxt]
         return hp
 
-    def eval_plan(self) -> HostPlan:
-        """Walk the answer path from S0 (or the best partial route when not converged)."""
-        path = self.path or max(self.route.values(), key=len)
-        return route_plan(self.g, path, [], 0)
-
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
-        self.steps += 1
-        self.interactions += int(r.steps)
+        self._count(r)
         e = self.edge
         if e < 0 or self.done:
             return

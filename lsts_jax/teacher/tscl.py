@@ -92,8 +92,7 @@ class TSCLTeacher(Teacher):
 
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
-        self.steps += 1
-        self.interactions += int(r.steps)
+        self._count(r)
         if self.done:
             return
         a = self.edge
