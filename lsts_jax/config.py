@@ -63,7 +63,8 @@ class RunConfig:
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
     # settings are HERConfig's defaults, student/her.py, but for num_envs, window and her_algo)
-    student: str = "ppo"
+    # | auto: her for continuous domains (the paper's choice for Panda), else ppo
+    student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
@@ -99,9 +100,9 @@ class RunConfig:
         if self.method not in METHODS:
             bad("method", self.method, f"choose one of {', '.join(sorted(METHODS))}")
         self.domain_kwargs()
-        if self.student == "her" and METHODS[self.method].make_student is not None:
+        if self.learner == "her" and METHODS[self.method].make_student is not None:
             bad("student", self.student, f"method {self.method} needs the PPO student")
-        choices = {"student": ("ppo", "her"), "her_algo": ("ddpg", "sac"),
+        choices = {"student": ("auto", "ppo", "her"), "her_algo": ("ddpg", "sac"),
                    "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
                    "potential": ("distance", "value"),
@@ -155,9 +156,17 @@ class RunConfig:
 
     @property
     def chunk_interactions(self) -> int:
-        if self.student == "her":
+        if self.learner == "her":
             return self.her().chunk_interactions
         return self.chunk_updates * self.rollout_len * self.num_envs
+
+    @property
+    def learner(self) -> str:
+        """The Student this run uses: `student`, with auto resolved by the domain's actions."""
+        if self.student != "auto":
+            return self.student
+        from .domain import is_continuous
+        return "her" if is_continuous(self.domain) else "ppo"
 
     def her(self):
         from .student.her import HERConfig

@@ -61,11 +61,23 @@ class Domain:
 _REGISTRY: dict[str, Callable[..., Domain]] = {}
 
 
-def register(name: str):
+_CONTINUOUS: set[str] = set()
+
+
+def register(name: str, continuous: bool = False):
+    """Register a domain factory; `continuous` declares continuous actions, known without
+    building the domain (whose engine may need an optional dependency)."""
     def deco(factory):
         _REGISTRY[name] = factory
+        if continuous:
+            _CONTINUOUS.add(name)
         return factory
     return deco
+
+
+def is_continuous(name: str) -> bool:
+    domain_names()
+    return name in _CONTINUOUS
 
 
 def make_domain(name: str, **kwargs) -> Domain:

@@ -50,7 +50,7 @@ class Run:
         self.view = method.make_view(self.domain, self.compiled, cfg)
         limits = {"max_learners": method.max_learners,
                   "max_acting": method.max_acting and method.max_acting(self.compiled.graph)}
-        if cfg.student == "her":
+        if cfg.learner == "her":
             self.student = HERStudent(self.domain, self.view, cfg.her(), **limits)
         elif method.make_student is None:
             self.student = Student(self.domain, self.view, cfg.ppo(), **limits)
@@ -252,9 +252,13 @@ class Run:
                    "settings": {"domain_options": cfg.domain_kwargs(),
                                 "reset_mode": cfg.reset_mode,
                                 "allocated": cfg.allocated,
-                                "network": f"{cfg.torso} {list(cfg.hidden)}",
+                                "student": cfg.learner,
+                                "network": (f"{cfg.torso} {list(cfg.hidden)}"
+                                            if cfg.learner == "ppo" else
+                                            f"mlp {list(cfg.her().hidden)} ({cfg.her_algo})"),
                                 "chunk_interactions": cfg.chunk_interactions,
-                                "signal": cfg.signal, "eta": cfg.eta, "window": cfg.window,
+                                "signal": cfg.signal, "eta": cfg.eta,
+                                "eta_per_path": cfg.eta_per_path, "window": cfg.window,
                                 "budget": cfg.budget,
                                 "spec": cfg.spec or self.domain.spec},
                    "trials": trials,

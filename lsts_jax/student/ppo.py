@@ -339,11 +339,14 @@ class Student:
 
     # ------------------------------------------------------------------ trials as a batch axis
     def init_trials(self, keys, plans):
-        """Carries of len(keys) trials (a leading trial axis), one per key."""
-        def go(keys, plans):
-            k_par, k_rest = jax.vmap(jax.random.split, out_axes=1)(keys)
-            return jax.vmap(self.init)(k_rest, plans, self.init_params(k_par))
-        return jax.jit(go)(keys, plans)
+        """Carries of len(keys) trials (a leading trial axis), one per key (compiled once per
+        Student and trial count)."""
+        if not hasattr(self, "_init_trials"):
+            def go(keys, plans):
+                k_par, k_rest = jax.vmap(jax.random.split, out_axes=1)(keys)
+                return jax.vmap(self.init)(k_rest, plans, self.init_params(k_par))
+            self._init_trials = jax.jit(go)
+        return self._init_trials(keys, plans)
 
     def compiled_chunk(self, train: bool = True):
         """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
