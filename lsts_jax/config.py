@@ -38,7 +38,8 @@ class RunConfig:
     out: str = ""                     # run directory; empty: runs/<domain>-<method>-s<seed>
     # sub-task episodes
     reset_mode: str = "chain"         # chain (paper) | reached (DiRL) | teleport (authors' code)
-    allocated: int = 100              # steps allocated per sub-task (paper: 100)
+    allocated: int = 0                # steps per sub-task; 0: the domain's (100, the paper's;
+                                      # Panda: 50 control steps)
     horizon: int = 500                # whole-task horizon for single-task methods
     # teacher (defaults: the authors' code where the paper is silent)
     alpha: float = 0.1
@@ -112,13 +113,13 @@ class RunConfig:
             if getattr(self, name) not in options:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
-                     "minibatches", "allocated", "horizon", "window", "eval_episodes",
+                     "minibatches", "horizon", "window", "eval_episodes",
                      "eval_segments", "curve_episodes"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
-        for name in ("eval_every", "checkpoint_every"):
+        for name in ("eval_every", "checkpoint_every", "allocated"):
             if getattr(self, name) < 0:
-                bad(name, getattr(self, name), "must be 0 (off) or a positive integer")
+                bad(name, getattr(self, name), "must be 0 or a positive integer")
         for name in ("budget", "edge_budget", "kappa"):
             if getattr(self, name) <= 0:
                 bad(name, getattr(self, name), "must be positive")

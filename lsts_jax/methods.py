@@ -39,7 +39,8 @@ def edge_eta(cfg, graph) -> float:
 
 
 def _graph_view(domain, compiled, cfg):
-    return GraphView(domain, compiled, allocated=cfg.allocated, reset_mode=cfg.reset_mode)
+    allocated = cfg.allocated or domain.notes.get("allocated", 100)
+    return GraphView(domain, compiled, allocated=allocated, reset_mode=cfg.reset_mode)
 
 
 def _lsts_teacher(continuing):

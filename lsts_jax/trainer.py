@@ -45,6 +45,8 @@ class Run:
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
         self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
+        if "cpu_warning" in self.domain.notes and jax.default_backend() == "cpu":
+            print(self.domain.notes["cpu_warning"], file=sys.stderr)
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
@@ -251,7 +253,7 @@ class Run:
         summary = {"domain": cfg.domain, "method": cfg.method,
                    "settings": {"domain_options": cfg.domain_kwargs(),
                                 "reset_mode": cfg.reset_mode,
-                                "allocated": cfg.allocated,
+                                "allocated": getattr(self.view, "allocated", None),
                                 "student": cfg.learner,
                                 "network": (f"{cfg.torso} {list(cfg.hidden)}"
                                             if cfg.learner == "ppo" else

@@ -9,3 +9,4 @@ registry itself always imports.
 from . import gridworld  # noqa: F401
 from . import turtlebot  # noqa: F401
 from . import search_rescue  # noqa: F401
+from . import panda  # noqa: F401

@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from ..domain import Domain, register
+from ..domain import Domain, GoalSpec, register
 
 PANDA_SPEC = "achieve p1 ; achieve p2"
 STEPS_PER_SUBTASK = 50
+CPU_WARNING = ("panda on a CPU is very slow: MJX compiles a control step in about a minute and "
+               "steps a vmapped batch at a few control steps per second (docs/PANDA.md); use a "
+               "GPU, or keep it small: --trials 1 --num-envs 2 --budget 2e3")
 
 
 def vector_features(obs):
@@ -26,13 +29,25 @@ def vector_features(obs):
     return obs[..., None, None, :], jnp.zeros(obs.shape[:-1] + (0,), obs.dtype)
 
 
-@register("panda")
+def _cube_goal(i: int, radius: float) -> GoalSpec:
+    """p_i for hindsight relabelling: cube i's position (3 floats of the achieved-goal slice)
+    against goal i (the matching 3 floats of the desired-goal slice of the observation)."""
+    from ..envs.panda import core
+    achieved = slice(core.ACHIEVED_GOAL.start + 3 * i, core.ACHIEVED_GOAL.start + 3 * i + 3)
+    desired = slice(core.DESIRED_GOAL.start + 3 * i, core.DESIRED_GOAL.start + 3 * i + 3)
+    return GoalSpec(lambda obs: obs[..., achieved], desired, radius)
+
+
+@register("panda", continuous=True)
 def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK) -> Domain:
     """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step."""
     from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
+    from ..envs.panda.core import GOAL_RADIUS
 
     env = PandaPush(substeps=substeps, max_steps=2 * allocated)
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
-                  env.num_actions, vector_features,
+                  env.num_actions, vector_features, continuous=True,
+                  goals={f"p{i + 1}": _cube_goal(i, GOAL_RADIUS) for i in range(2)},
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
+                         "cpu_warning": CPU_WARNING,
                          "substeps": substeps, "control_dt_s": env.control_dt})

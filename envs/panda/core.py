@@ -1,0 +1,266 @@
+"""Panda push: a gymnax ``Environment`` on MuJoCo MJX in which an arm pushes two cubes to targets.
+
+API (as the gridworld's, envs/gridworld/core.py). ``step_env(key, state, action, params)``
+returns ``(obs, state, reward, terminated, info)`` and never resets; gymnax's inherited ``step``
+adds truncation at ``params.max_steps_in_episode`` and the auto-reset. ``labels(state, params)``
+gives bool[4] in ``predicate_names`` order; ``label_values`` their quantitative values (> 0
+exactly when the predicate holds, the convention of lsts_jax.tasks) for DiRL's dense reward.
+The engine's reward is always 0 and ``terminated`` is true only when the physics diverged (a
+non-finite state), so the auto-reset recovers: rewards belong to the task layer.
+
+Action: float[4] in [-1, 1]. (dx, dy, dz) times 5 cm, shrunk to a norm of at most 5 cm, is the
+commanded end-effector displacement for this control step; the target is clipped to the
+workspace box (its floor keeps the end effector, between the fingertips, 1.5 cm above the
+table: the arm's links do not collide with the table, only the fingertips do). a[3] > 0 closes
+the gripper, otherwise it opens. Each control step solves damped
+least-squares IK (:mod:`.ik`) on the MJX Jacobian of the measured pose, sets the arm's position
+servos to the result, then runs ``substeps`` physics steps (8 x 5 ms = 40 ms by default).
+
+State: ``qpos``, ``qvel`` of the MJX model (arm, fingers, two free cubes), the two ``goals``
+float[2, 3], ``time``, and ``ee``: the end effector's pose and arm Jacobians at ``qpos``
+(:class:`EEFrame`). Only arrays, so states stack, index and store like the gridworld's. ``ee``
+is derived from ``qpos`` by forward kinematics once per control step, after the physics, and
+kept: the next step's IK, the observation and the labels all read it, so the compiled step
+holds one forward-kinematics pass instead of two, and a reset (the home pose, whose frame is
+computed once on the host) none. Build a state from positions with :meth:`PandaPush.make_state`,
+never by filling ``ee`` by hand.
+
+Observation: float32[25], the slices in :data:`OBS`: end-effector position and velocity, the
+finger opening, both cubes' positions and linear velocities, both goals. For hindsight
+relabelling, :data:`ACHIEVED_GOAL` (the cube positions) and :data:`DESIRED_GOAL` (the goals)
+are slices of the same vector, and :func:`goal_distance` is the distance that ``p1``, ``p2``
+threshold.
+
+Predicates: ``p1``, ``p2``: cube i within 5 cm of its goal; ``near1``, ``near2``: the end
+effector within 5 cm of the pushing spot behind cube i, the point 5 cm behind the cube's centre
+on the line from its goal through it (at the cube's centre height), where the fingers touch the
+cube's far side from the goal.
+
+Reset: the arm at the ``home`` keyframe (gripper open), the two cubes (random yaw) and the two
+goals drawn uniformly in the table region :data:`REGION_LOW` .. :data:`REGION_HIGH`, all four
+points pairwise at least 8 cm apart (the first valid one of 16 candidate draws).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from gymnax.environments import environment, spaces
+from mujoco import mjx
+
+from .ik import IKGains, joint_targets
+from .model import Layout, load_model
+
+PREDICATES = ("p1", "p2", "near1", "near2")
+CUBE_HALF = 0.02            # cube half size (m): resting cubes' centres are this high
+MAX_DISPLACEMENT = 0.05     # end-effector displacement per control step (m)
+GOAL_RADIUS = 0.05          # p_i: cube i within this distance of goal i
+NEAR_RADIUS = 0.05          # near_i: end effector within this distance of the pushing spot
+BEHIND = 0.05               # the pushing spot's distance behind the cube centre
+REGION_LOW = np.array([0.4, -0.2])   # where cubes and goals are drawn (x, y)
+REGION_HIGH = np.array([0.7, 0.2])
+MIN_GAP = 0.08              # cubes and goals pairwise at least this far apart at reset
+LAYOUT_TRIES = 16
+WORKSPACE_LOW = np.array([0.25, -0.4, 0.015])  # box the end-effector target is clipped to
+WORKSPACE_HIGH = np.array([0.8, 0.4, 0.4])
+
+OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
+       "object_pos": slice(7, 13), "object_vel": slice(13, 19), "goal": slice(19, 25)}
+OBS_DIM = 25
+ACHIEVED_GOAL = OBS["object_pos"]   # float[6]: cube 1 then cube 2 position
+DESIRED_GOAL = OBS["goal"]          # float[6]: goal 1 then goal 2
+
+
+def goal_distance(achieved: jax.Array, desired: jax.Array) -> jax.Array:
+    """float[..., 2]: each cube's distance to its goal, from ACHIEVED_GOAL / DESIRED_GOAL
+    slices (float[..., 6]); ``p_i`` holds exactly when entry i is below GOAL_RADIUS."""
+    diff = (achieved - desired).reshape(achieved.shape[:-1] + (2, 3))
+    return jnp.linalg.norm(diff, axis=-1)
+
+
+@struct.dataclass
+class EEFrame:
+    """The end effector at some qpos: position [3], orientation [3, 3] (columns = axes), and
+    the positional / rotational Jacobians [3, 7] over the arm joints."""
+
+    pos: jax.Array
+    rot: jax.Array
+    jacp: jax.Array
+    jacr: jax.Array
+
+
+@struct.dataclass
+class PandaState(environment.EnvState):
+    """time: int32 control steps taken; qpos / qvel: the MJX model's; goals: float[2, 3];
+    ee: the end-effector frame at qpos."""
+
+    qpos: jax.Array
+    qvel: jax.Array
+    goals: jax.Array
+    ee: EEFrame
+
+
+@struct.dataclass
+class PandaParams:
+    """The time limit in control steps. The MJX model is not here but on the env: as a
+    constant of the compiled program XLA folds its index arrays, and MJX's forward kinematics
+    ran 20-40x slower on a CPU with the model passed in as a traced argument."""
+
+    max_steps_in_episode: int = 100
+
+
+class PandaPush(environment.Environment):
+    """The push-two-cubes task; ``substeps`` physics steps per control step."""
+
+    def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None):
+        super().__init__()
+        self.substeps, self.max_steps, self.gains = substeps, max_steps, gains or IKGains()
+        self.mj_model = load_model()
+        self.layout = Layout.from_model(self.mj_model)
+        self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
+        self.predicate_names = PREDICATES
+
+    # gymnax jits with ``self`` static: envs of one configuration compile to identical code
+    # (they all load the same asset), so equality by value lets them share one compile.
+    def __eq__(self, other):
+        return type(other) is type(self) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
+    def _key(self):
+        return self.substeps, self.max_steps, self.gains
+
+    @property
+    def name(self) -> str:
+        return "PandaPush"
+
+    @property
+    def control_dt(self) -> float:
+        """Seconds of simulated time per control step."""
+        return self.substeps * float(self.mj_model.opt.timestep)
+
+    @property
+    def num_actions(self) -> int:
+        return 4
+
+    @property
+    def default_params(self) -> PandaParams:
+        return PandaParams(max_steps_in_episode=self.max_steps)
+
+    def action_space(self, params: PandaParams | None = None) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (4,), jnp.float32)
+
+    def observation_space(self, params: PandaParams | None = None) -> spaces.Box:
+        return spaces.Box(-jnp.inf, jnp.inf, (OBS_DIM,), jnp.float32)
+
+    # -- states --------------------------------------------------------------------------------
+
+    def reset_env(self, key: jax.Array, params: PandaParams):
+        k_layout, k_yaw = jax.random.split(key)
+        cubes, goals = _draw_layout(k_layout)
+        yaw = jax.random.uniform(k_yaw, (2,), minval=-jnp.pi, maxval=jnp.pi)
+        z = jnp.full((2, 1), CUBE_HALF)
+        quat = jnp.stack([jnp.cos(yaw / 2), 0 * yaw, 0 * yaw, jnp.sin(yaw / 2)], -1)
+        lay = self.layout
+        qpos = jnp.asarray(lay.home_qpos, jnp.float32).at[lay.cube_qpos].set(
+            jnp.concatenate([cubes, z, quat], -1))
+        home = EEFrame(*(jnp.asarray(a, jnp.float32) for a in
+                         (lay.home_pos, lay.home_rot, lay.home_jacp, lay.home_jacr)))
+        state = PandaState(time=jnp.int32(0), qpos=qpos,
+                           qvel=jnp.zeros(self.mj_model.nv, jnp.float32),
+                           goals=jnp.concatenate([goals, z], -1), ee=home)
+        return self.get_obs(state), state
+
+    def make_state(self, qpos, qvel, goals, time=0) -> PandaState:
+        """The state at these positions (float[nq]), velocities (float[nv]) and goals
+        (float[2, 3]), with its end-effector frame computed by forward kinematics."""
+        qpos = jnp.asarray(qpos, jnp.float32)
+        return PandaState(time=jnp.int32(time), qpos=qpos, qvel=jnp.asarray(qvel, jnp.float32),
+                          goals=jnp.asarray(goals, jnp.float32), ee=self._frame(qpos))
+
+    def _frame(self, qpos) -> EEFrame:
+        """Forward kinematics and the Jacobian at ``qpos``: the one MJX kinematics pass."""
+        m, lay = self.mjx_model, self.layout
+        data = mjx.com_pos(m, mjx.kinematics(m, mjx.make_data(m).replace(qpos=qpos)))
+        pos = data.site_xpos[lay.ee_site]
+        jacp, jacr = mjx.jac(m, data, pos, lay.ee_body)
+        return EEFrame(pos=pos, rot=data.site_xmat[lay.ee_site], jacp=jacp[lay.arm_dof].T,
+                       jacr=jacr[lay.arm_dof].T)
+
+    # -- step ----------------------------------------------------------------------------------
+
+    def step_env(self, key: jax.Array, state: PandaState, action, params: PandaParams):
+        """One control step without auto-reset: ``(obs, state, reward, terminated, info)``."""
+        m = self.mjx_model
+        ctrl = control(self.layout, self.gains, state.qpos, state.ee,
+                       jnp.asarray(action, jnp.float32))
+        data = mjx.make_data(m).replace(qpos=state.qpos, qvel=state.qvel, ctrl=ctrl)
+        data = jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(m, d), data)
+        state = state.replace(time=state.time + 1, qpos=data.qpos, qvel=data.qvel,
+                              ee=self._frame(data.qpos))
+        diverged = ~(jnp.isfinite(state.qpos).all() & jnp.isfinite(state.qvel).all())
+        info = {"labels": self.labels(state, params)}
+        return self.get_obs(state), state, jnp.float32(0.0), diverged, info
+
+    # -- observation and predicates ------------------------------------------------------------
+
+    def cube_positions(self, state: PandaState) -> jax.Array:
+        """float[2, 3]: the cubes' centres."""
+        return state.qpos[self.layout.cube_qpos[:, :3]]
+
+    def get_obs(self, state: PandaState, params: PandaParams | None = None, key=None):
+        """float32[25]: the vector laid out in :data:`OBS`."""
+        lay = self.layout
+        ee_vel = state.ee.jacp @ state.qvel[lay.arm_dof]
+        return jnp.concatenate([
+            state.ee.pos, ee_vel, state.qpos[lay.finger_qpos].sum(keepdims=True),
+            self.cube_positions(state).ravel(), state.qvel[lay.cube_dof].ravel(),
+            state.goals.ravel()]).astype(jnp.float32)
+
+    def label_values(self, state: PandaState, params: PandaParams | None = None) -> jax.Array:
+        """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (metres; > 0 when
+        the predicate holds), the quantitative labels of DiRL's dense reward."""
+        cubes = self.cube_positions(state)
+        line = (state.goals - cubes).at[:, 2].set(0.0)
+        direction = line / jnp.maximum(jnp.linalg.norm(line, axis=-1, keepdims=True), 1e-6)
+        spot = cubes - BEHIND * direction
+        reached = GOAL_RADIUS - jnp.linalg.norm(state.goals - cubes, axis=-1)
+        near = NEAR_RADIUS - jnp.linalg.norm(state.ee.pos - spot, axis=-1)
+        return jnp.concatenate([reached, near])
+
+    def labels(self, state: PandaState, params: PandaParams | None = None) -> jax.Array:
+        """bool[4] in ``predicate_names`` order."""
+        return self.label_values(state, params) > 0
+
+
+def control(layout: Layout, gains: IKGains, qpos, ee: EEFrame, action):
+    """ctrl[9] of one control step: the arm's IK joint targets for the commanded displacement,
+    then both fingers' targets. Takes the end-effector frame as arrays, so MJX (the env) and
+    plain MuJoCo (tests) drive the arm through the same code."""
+    move = MAX_DISPLACEMENT * action[:3] / jnp.maximum(1.0, jnp.linalg.norm(action[:3]))
+    target = jnp.clip(ee.pos + move, WORKSPACE_LOW, WORKSPACE_HIGH)
+    arm = joint_targets(qpos[layout.arm_qpos], jnp.asarray(layout.home_qpos[layout.arm_qpos]),
+                        layout.arm_low, layout.arm_high, ee.pos, ee.rot, ee.jacp, ee.jacr,
+                        target, jnp.asarray(layout.home_rot), gains)
+    fingers = jnp.where(action[3] > 0, 0.0, layout.finger_open)
+    return jnp.concatenate([arm, jnp.full((2,), fingers)])
+
+
+def _draw_layout(key):
+    """(cubes[2, 2], goals[2, 2]) uniform in the region, pairwise >= MIN_GAP apart: the first
+    valid draw of LAYOUT_TRIES (all fail with probability well under 1e-9)."""
+    points = jax.random.uniform(key, (LAYOUT_TRIES, 4, 2), minval=REGION_LOW,
+                                maxval=REGION_HIGH)
+    gaps = jnp.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
+    ok = (gaps + jnp.eye(4) * MIN_GAP >= MIN_GAP).all((1, 2))
+    chosen = points[jnp.argmax(ok)]
+    return chosen[:2], chosen[2:]
+
+
+def make(substeps: int = 8, max_steps: int = 100):
+    """(env, params) of the push-two-cubes task."""
+    env = PandaPush(substeps=substeps, max_steps=max_steps)
+    return env, env.default_params
