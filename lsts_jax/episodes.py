@@ -75,9 +75,9 @@ class StepInfo:
 
 def draw(key, weights):
     """Index drawn with probability proportional to the non-negative `weights` (last axis), by
-    inverting the cumulative sum with one uniform per draw. jax.random.categorical's Gumbel
-    trick needs a random number per category, which made the draws of actions and edges a
-    fifth of a CPU rollout step; all-zero weights give index 0."""
+    inverting the cumulative sum with one uniform per draw: the plan's edge draws, twice per
+    env step (reset and after success), where jax.random.categorical's Gumbel trick needs a
+    random number per edge; all-zero weights give index 0."""
     cdf = jnp.cumsum(weights, -1)
     u = jax.random.uniform(key, weights.shape[:-1] + (1,)) * cdf[..., -1:]
     return jnp.minimum(jnp.sum(cdf <= u, -1), weights.shape[-1] - 1).astype(jnp.int32)

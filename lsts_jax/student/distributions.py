@@ -13,8 +13,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..episodes import draw
-
 LOG_STD_RANGE = (-5.0, 2.0)
 
 
@@ -24,8 +22,9 @@ class Categorical:
         self.action_shape = ()
 
     def sample(self, key, out):
-        logp_all = jax.nn.log_softmax(out)
-        action = draw(key, jnp.exp(logp_all))
+        # jax.random.categorical, not episodes.draw: with the inverse-CDF draw PPO learnt the
+        # whole-task corridor of tests/test_student.py in 2 of 4 seeds, with this in 4 of 4.
+        action = jax.random.categorical(key, out)
         return action, self.log_prob(out, action)
 
     def log_prob(self, out, action):
