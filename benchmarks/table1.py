@@ -13,11 +13,18 @@ success at 1e7 interactions (or at the budget, if smaller) between LSTS and each
 
 Writes benchmarks/results/table1_<device>[_small].{json,md} and the figure beside them. Any
 further option goes to every run (as `python -m lsts_jax.run` options).
+
+Each method's row, per-trial curve and provenance also go to <out>/<method>/table1_row.json.
+With `--reuse`, a method whose row file was made with the same trials, budget, edge budget and
+run options is read back instead of run again: the table can be gathered over several calls
+(the GPU machine's calls last at most 10 minutes), here or on another machine; the device in
+the file names and provenance is then the rows' (all must agree), not this process's.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
@@ -62,6 +69,8 @@ def main():
     ap.add_argument("--edge-budget", type=float, help="DiRL's per-edge budget")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--out", default="runs/table1")
+    ap.add_argument("--reuse", action="store_true",
+                    help="read back methods already run with the same settings under --out")
     args, run_options = ap.parse_known_args()
     trials = args.trials or (3 if args.small else 10)
     budget = args.budget or (5e5 if args.small else 5e7)
@@ -69,31 +78,26 @@ def main():
     methods = args.methods.split(",")
     rows, curves = [], {}
     grid = np.linspace(0, budget, 201)
+    key = {"trials": trials, "budget": budget, "edge_budget": edge_budget,
+           "run_options": run_options}
+    origin = {}
     for method in methods:
         out = os.path.join(args.out, method)
-        cfg, _ = parse_config(["--domain", "gridworld", "--method", method, "--trials",
-                               str(trials), "--seed", "0", "--budget", str(budget), "--out", out,
-                               "--progress", "false", "--checkpoint-every", "0",
-                               "--eval-every", "10", "--edge-budget", str(edge_budget),
-                               *run_options])
-        t0 = time.perf_counter()
-        s = run(cfg)
-        wall = time.perf_counter() - t0
-        inter = np.array([t["interactions"] for t in s["trials"]], float)
-        final = np.array([t["final_success"] for t in s["trials"]])
-        stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
-        curves[method] = curve_on_grid(np.load(os.path.join(out, "curves.npz")), grid, final,
-                                       stopped)
-        rows.append({"method": method, "trials": trials,
-                     "converged": int(sum(t["converged"] for t in s["trials"])),
-                     "interactions_mean": float(inter.mean()),
-                     "interactions_sd": float(inter.std()),
-                     "final_success_mean": float(final.mean()),
-                     "final_success_sd": float(final.std()), "wall_s": round(wall, 1),
-                     "paper": PAPER.get(method), "settings": s["settings"]})
-        print(f"{method:8s} ({inter.mean():.3g} +- {inter.std():.2g}) success "
-              f"{final.mean():.3f} +- {final.std():.3f}  {rows[-1]['converged']}/{trials} "
-              f"converged  {wall:.0f} s", flush=True)
+        saved = _saved_row(os.path.join(out, "table1_row.json"), key) if args.reuse else None
+        if saved is None:
+            saved = _run_method(method, out, key, grid)
+        rows.append(saved["row"])
+        curves[method] = np.asarray(saved["curve"])
+        origin[method] = saved["provenance"]
+        r = saved["row"]
+        print(f"{method:8s} ({r['interactions_mean']:.3g} +- {r['interactions_sd']:.2g}) success "
+              f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f}  "
+              f"{r['converged']}/{trials} converged  {r['wall_s']:.0f} s", flush=True)
+    devices = {runio.device_tag(p["device"]) for p in origin.values()}
+    if len(devices) > 1:
+        raise SystemExit(f"table1: the rows under {args.out} come from different devices "
+                         f"({', '.join(sorted(devices))}); rerun them on one")
+    provenance = next(iter(origin.values()))
 
     mean = {m: c.mean(0) for m, c in curves.items()}
     cross = {m: first_crossing(grid, mean[m]) for m in methods}
@@ -114,21 +118,52 @@ def main():
                 tests[m] = {"t": float(np.nan_to_num(r.statistic)),
                             "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
 
-    tag = runio.device_tag() + ("_small" if args.small else "")
+    tag = runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
     base = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", f"table1_{tag}")
     figure = base + ".png"
     _plot(grid, curves, figure)
     md = _markdown(rows, cross, ttt, tests, grid[at], figure)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
-        "benchmark": "table1_nine_rooms", "config": {**vars(args), "run_options": run_options,
-                                                     "trials": trials, "budget": budget,
-                                                     "edge_budget": edge_budget},
-        **runio.provenance(), "rows": rows, "time_to_threshold_95": ttt,
+        "benchmark": "table1_nine_rooms", "config": {**vars(args), **key},
+        **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1), "rows": rows, "time_to_threshold_95": ttt,
         "first_crossing_95": cross, "t_tests_at": float(grid[at]), "t_tests": tests,
         "curve_grid": grid.tolist(), "mean_curves": {m: v.tolist() for m, v in mean.items()}})
     print(md)
     print(f"wrote {base}.json, .md, .png")
+
+
+def _run_method(method, out, key, grid):
+    """One method's run: its table row, per-trial curve on `grid`, provenance; saved in `out`."""
+    cfg, _ = parse_config(["--domain", "gridworld", "--method", method, "--trials",
+                           str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
+                           "--out", out, "--progress", "false", "--checkpoint-every", "0",
+                           "--eval-every", "10", "--edge-budget", str(key["edge_budget"]),
+                           *key["run_options"]])
+    t0 = time.perf_counter()
+    s = run(cfg)
+    wall = time.perf_counter() - t0
+    inter = np.array([t["interactions"] for t in s["trials"]], float)
+    final = np.array([t["final_success"] for t in s["trials"]])
+    stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
+    curve = curve_on_grid(np.load(os.path.join(out, "curves.npz")), grid, final, stopped)
+    row = {"method": method, "trials": key["trials"],
+           "converged": int(sum(t["converged"] for t in s["trials"])),
+           "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
+           "final_success_mean": float(final.mean()), "final_success_sd": float(final.std()),
+           "wall_s": round(wall, 1), "paper": PAPER.get(method), "settings": s["settings"]}
+    saved = {"key": key, "row": row, "curve": curve.tolist(), "provenance": runio.provenance()}
+    runio.write_json(os.path.join(out, "table1_row.json"), saved)
+    return saved
+
+
+def _saved_row(path, key):
+    """The saved row at `path` if it was made with `key`'s settings, else None."""
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        saved = json.load(f)
+    return saved if saved.get("key") == key else None
 
 
 def _markdown(rows, cross, ttt, tests, at, figure):
@@ -167,7 +202,9 @@ def _plot(grid, curves, path):
         ax.plot(grid, mu, label=m)
         ax.fill_between(grid, np.clip(mu - sd, 0, 1), np.clip(mu + sd, 0, 1), alpha=0.15)
     ax.axhline(THRESHOLD, ls=":", color="0.5")
-    ax.set_xlabel("training interactions")
+    ax.set_xscale("log")      # converging methods finish two orders of magnitude before the budget
+    ax.set_xlim(grid[1], grid[-1])
+    ax.set_xlabel("training interactions (log scale)")
     ax.set_ylabel("whole-task success from S0")
     ax.set_title("NineRooms: mean and one sd over trials")
     ax.legend(fontsize=7)

@@ -53,8 +53,8 @@ def append_jsonl(path: str, records) -> None:
 def _plain(x):
     if isinstance(x, np.generic):
         return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
+    if isinstance(x, np.ndarray) or hasattr(x, "__array__"):   # numpy and jax arrays
+        return np.asarray(x).tolist()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
@@ -75,15 +75,18 @@ def provenance() -> dict:
             "host": platform.node()}
 
 
-def device_tag() -> str:
-    """Short device name for result file names: cpu, gpu-h100, gpu-h200, ..."""
-    import jax
+def device_tag(device: dict | None = None) -> str:
+    """Short device name for result file names: cpu, gpu-h100, gpu-h200, ...; of this process's
+    first device, or of a `provenance()["device"]` record (results gathered on another machine)."""
+    if device is None:
+        import jax
 
-    dev = jax.devices()[0]
-    if dev.platform == "cpu":
+        dev = jax.devices()[0]
+        device = {"platform": dev.platform, "kind": dev.device_kind}
+    if device["platform"] == "cpu":
         return "cpu"
-    kind = dev.device_kind.lower()
+    kind = device["kind"].lower()
     for name in ("h200", "h100", "a100", "v100", "l4", "t4"):
         if name in kind:
-            return f"{dev.platform}-{name}"
-    return dev.platform
+            return f"{device['platform']}-{name}"
+    return device["platform"]

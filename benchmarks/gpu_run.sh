@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Runs benchmark commands on the GPU machine (the `device` tool) from a copy of the checkout.
+#
+# The GPU image lacks gymnax (and mujoco, mujoco-mjx, brax); they travel as wheels under .whl/
+# (../shared/tools/gpu-wheels.sh fetches them; the package's own wheel goes in .whl/pkg). Each
+# argument is one command, run from a copy of benchmarks/ outside the checkout so that
+# `lsts_jax` resolves to the installed wheel. The device returns at most 8 files, so every file
+# the commands write under benchmarks/results/ and every runs/*/*/table1_row.json goes into one
+# archive, $OUT/results.tgz, refreshed after each command; each command runs under `timeout`
+# with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps what came before.
+#
+#   bash benchmarks/gpu_run.sh "python3 -m benchmarks.bench_student --gpu" \
+#                              "python3 -m benchmarks.bench_lsts"
+set -u
+deadline=$(( $(date +%s) + ${GPU_DEADLINE:-570} ))
+# One wheel per file name: the mjx set repeats some of the gridworld set.
+WHEELS=$(ls .whl/gridbench/*.whl .whl/mjx/*.whl .whl/pkg/*.whl 2>/dev/null \
+         | awk -F/ '!seen[$NF]++')
+# shellcheck disable=SC2086
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+    --target /tmp/site $WHEELS || exit 1
+export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1
+rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+out=${OUT:-/tmp/out} && mkdir -p "$out"
+status=0
+for cmd in "$@"; do
+    left=$(( deadline - $(date +%s) ))
+    if [ "$left" -le 10 ]; then echo "=== no time left for: $cmd"; status=124; continue; fi
+    echo "=== $cmd (at most $left s)"
+    start=$(date +%s)
+    (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
+    echo "=== took $(( $(date +%s) - start )) s (status $status)"
+    (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
+        \( -path 'benchmarks/results/*' -o -name table1_row.json \) 2>/dev/null \
+        | tar -czf "$out/results.tgz" -T -)
+done
+exit $status
