@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
 from .episodes import RESET_MODES
+from .spec import ANY_ORDER_FORMS
 from .student.ppo import PPOConfig
 
 _PPO = PPOConfig()
@@ -32,6 +33,8 @@ class RunConfig:
     domain_options: str = ""          # the domain factory's options: "observation=depth,width=64"
     method: str = "lsts"
     spec: str = ""                    # empty: the domain's default specification
+    any_order: str = "lattice"        # any_order's graph: lattice (subset nodes) | expanded (the
+                                      # plain `or` of every ordering; spec/__init__.py)
     trials: int = 10
     seed: int = 0
     budget: float = 5e7               # interactions per trial before a run gives up (paper)
@@ -106,7 +109,7 @@ class RunConfig:
         choices = {"student": ("auto", "ppo", "her"), "her_algo": ("ddpg", "sac"),
                    "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
-                   "potential": ("distance", "value"),
+                   "potential": ("distance", "value"), "any_order": ANY_ORDER_FORMS,
                    "tscl_variant": ("online", "window", "sampling"),
                    "tscl_selection": ("epsilon", "boltzmann")}
         for name, options in choices.items():

@@ -26,7 +26,7 @@ import numpy as np
 from . import runio
 from .config import RunConfig
 from .domain import make_domain
-from .episodes import Plan
+from .episodes import GraphView, Plan
 from .methods import METHODS
 from .sharding import place, trial_sharding
 from .spec import compile_spec
@@ -47,7 +47,8 @@ class Run:
         self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
         if "cpu_warning" in self.domain.notes and jax.default_backend() == "cpu":
             print(self.domain.notes["cpu_warning"], file=sys.stderr)
-        self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates)
+        self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates,
+                                     cfg.any_order)
         method = METHODS[cfg.method]
         self.view = method.make_view(self.domain, self.compiled, cfg)
         limits = {"max_learners": method.max_learners,
@@ -262,7 +263,11 @@ class Run:
                                 "signal": cfg.signal, "eta": cfg.eta,
                                 "eta_per_path": cfg.eta_per_path, "window": cfg.window,
                                 "budget": cfg.budget,
-                                "spec": cfg.spec or self.domain.spec},
+                                "spec": cfg.spec or self.domain.spec,
+                                "any_order": cfg.any_order,
+                                # graph edges trained as sub-tasks; None: the whole task
+                                "sub_tasks": (len(self.compiled.graph.edges)
+                                              if isinstance(self.view, GraphView) else None)},
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
                    "final_success_mean": float(fs.mean()), "final_success_sd": float(fs.std()),

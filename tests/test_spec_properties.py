@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lsts_jax.spec import (compile_graph, compile_reward_machine, expand_any_order, parse,
-                           satisfies, spec_text)
+from lsts_jax.spec import (compile_graph, compile_reward_machine, compile_spec,
+                           expand_any_order, parse, satisfies, spec_text)
 from lsts_jax.spec.ast import (Achieve, And, AnyOrder, Atom, Either, Ensuring, Not, Or, Seq,
                                true)
 
@@ -81,6 +81,20 @@ def test_lattice_is_smaller_than_chains(n, lattice_nodes, chain_nodes):
     parts = tuple(Achieve(Atom(p)) for p in "abcd"[:n])
     assert compile_graph(AnyOrder(parts)).num_nodes == lattice_nodes
     assert compile_graph(expand_any_order(AnyOrder(parts))).num_nodes == chain_nodes
+
+
+def test_compile_spec_expanded_form():
+    """`any_order="expanded"`: the graph of the or-expansion, the lattice's reward machine (the
+    same language: the property test above shows the machines are identical)."""
+    text = "any_order(achieve a, achieve b, achieve c) ; achieve d"
+    props = PROPS + ("d",)
+    lat, exp = (compile_spec(text, props, form) for form in ("lattice", "expanded"))
+    assert (len(lat.graph.edges), len(exp.graph.edges)) == (13, 24)
+    assert exp.graph.num_nodes == compile_graph(expand_any_order(parse(text))).num_nodes
+    assert lat.graph.num_paths == exp.graph.num_paths == 6
+    np.testing.assert_array_equal(exp.reward_machine.delta, lat.reward_machine.delta)
+    with pytest.raises(ValueError, match="any_order must be one of lattice, expanded"):
+        compile_spec(text, props, "chains")
 
 
 @SETTINGS

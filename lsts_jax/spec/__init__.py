@@ -22,7 +22,7 @@ from .parser import parse, parse_pred
 from .semantics import holds, quantitative, satisfies
 
 __all__ = [
-    "AbstractGraph", "Achieve", "AnyOrder", "Atom", "CompiledSpec", "Edge", "Either", "Ensuring",
+    "ANY_ORDER_FORMS", "AbstractGraph", "Achieve", "AnyOrder", "Atom", "CompiledSpec", "Edge", "Either", "Ensuring",
     "Pred", "RewardMachine", "Seq", "Spec", "SpecError", "SpecSyntaxError",
     "UnknownPredicateError", "achieve", "any_order", "atom", "atoms_of", "compile_graph",
     "compile_reward_machine", "compile_spec", "either", "ensuring", "expand_any_order", "holds",
@@ -51,9 +51,22 @@ def check_predicates(spec: Spec, predicates: Sequence[str], text: str | None = N
             raise UnknownPredicateError(a.name, list(predicates), text, a.pos)
 
 
-def compile_spec(spec: Spec | str, predicates: Sequence[str] | None = None) -> CompiledSpec:
+ANY_ORDER_FORMS = ("lattice", "expanded")
+
+
+def compile_spec(spec: Spec | str, predicates: Sequence[str] | None = None,
+                 any_order: str = "lattice") -> CompiledSpec:
     """Parse (if text), check names against `predicates` (the domain's, in its label order) and
-    compile. Without `predicates` the props are the formula's atoms in order of appearance."""
+    compile. Without `predicates` the props are the formula's atoms in order of appearance.
+
+    `any_order="expanded"` builds the abstract graph of the spec with every `any_order` written
+    out as the plain `or` of its orderings (`expand_any_order`): one chain per ordering, no
+    shared subset nodes, so more sub-tasks (search and rescue: 120 edges against the lattice's
+    33). The language is the same, so the reward machine (a minimal DFA, unique) is compiled
+    from the lattice form, which is also far cheaper to determinise."""
+    if any_order not in ANY_ORDER_FORMS:
+        raise ValueError(f"any_order must be one of {', '.join(ANY_ORDER_FORMS)}, "
+                         f"got {any_order!r}")
     text = spec if isinstance(spec, str) else None
     tree = parse(spec) if text is not None else spec
     if predicates is not None:
@@ -61,7 +74,8 @@ def compile_spec(spec: Spec | str, predicates: Sequence[str] | None = None) -> C
         props = tuple(predicates)
     else:
         props = tuple(a.name for a in atoms_of(tree))
-    return CompiledSpec(tree, props, compile_graph(tree), compile_reward_machine(tree, props))
+    graph = compile_graph(expand_any_order(tree) if any_order == "expanded" else tree)
+    return CompiledSpec(tree, props, graph, compile_reward_machine(tree, props))
 
 
 def to_json(text: Spec | str, predicates: Sequence[str] | None = None) -> dict:

@@ -1,0 +1,223 @@
+"""A results table of the paper regenerated: rows (a method, possibly with extra run options)
+x trials on one domain, all on the shared Student (Table 1: NineRooms; Table 2: search and
+rescue).
+
+For each row a run (`lsts_jax.trainer.run`) with whole-task curve points every 10 teacher
+steps; then a table of interactions to a converged policy set (mean +- sd; rows that never
+converge report the budget they spent), final whole-task success (mean +- sd) and the number of
+sub-tasks (graph edges), with the paper's numbers beside ours; a learning-curve figure
+(whole-task success from S0 against training interactions, mean and a one-sd band over trials);
+time-to-threshold at 95 % success (LSTS against the best baseline, LSTS^ct against LSTS) and
+unpaired t-tests (scipy, Welch) of success at 1e7 interactions (or at the budget, if smaller)
+between LSTS and each other row.
+
+Each row's table entry, per-trial curve and provenance also go to <out>/<row>/table_row.json.
+With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget and
+run options is read back instead of run again: a table can be gathered over several calls (the
+GPU machine's calls last at most 10 minutes), here or on another machine; the device in the
+file names and provenance is then the rows' (all must agree), not this process's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from lsts_jax import runio
+from lsts_jax.config import parse_config
+from lsts_jax.trainer import run
+
+THRESHOLD, T_TEST_AT = 0.95, 1e7
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+
+
+@dataclass(frozen=True)
+class Table:
+    name: str                 # file stem: benchmarks/results/<name>_<device>[_small].*
+    domain: str
+    rows: dict                # row name -> (method, extra run options)
+    paper: dict               # row name -> (interactions mean, sd, success); None entries unknown
+    small: tuple              # (trials, budget, edge budget) of --small
+    full: tuple               # the same at full scale
+    title: str
+
+
+def curve_on_grid(npz, grid, final_success, converged_at):
+    """Per-trial whole-task success at the interactions in `grid`: the last curve point at or
+    before each x; after a trial stops, its final evaluation."""
+    xs, ys = npz["eval_interactions"], npz["eval_success"]        # [n_points, trials]
+    out = np.zeros((xs.shape[1], len(grid)))
+    for i in range(xs.shape[1]):
+        idx = np.searchsorted(xs[:, i], grid, side="right") - 1
+        out[i] = np.where(idx >= 0, ys[np.maximum(idx, 0), i], 0.0)
+        out[i, grid >= converged_at[i]] = final_success[i]
+    return out
+
+
+def first_crossing(grid, mean_curve):
+    hit = np.flatnonzero(mean_curve >= THRESHOLD)
+    return float(grid[hit[0]]) if len(hit) else None
+
+
+def main(table: Table, argv=None):
+    ap = argparse.ArgumentParser(description=table.title)
+    ap.add_argument("--small", action="store_true",
+                    help="CPU size: %d trials, budget %g" % table.small[:2])
+    ap.add_argument("--trials", type=int)
+    ap.add_argument("--budget", type=float)
+    ap.add_argument("--edge-budget", type=float, help="DiRL's per-edge budget")
+    ap.add_argument("--methods", default=",".join(table.rows), help="rows to run, by name")
+    ap.add_argument("--out", default=f"runs/{table.name}")
+    ap.add_argument("--reuse", action="store_true",
+                    help="read back rows already run with the same settings under --out")
+    args, run_options = ap.parse_known_args(argv)
+    trials, budget, edge_budget = table.small if args.small else table.full
+    trials, budget = args.trials or trials, args.budget or budget
+    edge_budget = args.edge_budget or edge_budget
+    names = args.methods.split(",")
+    unknown = [n for n in names if n not in table.rows]
+    if unknown:
+        ap.error(f"unknown row {unknown[0]!r}: choose from {', '.join(table.rows)}")
+    grid = np.linspace(0, budget, 201)
+    key = {"domain": table.domain, "trials": trials, "budget": budget,
+           "edge_budget": edge_budget, "run_options": run_options}
+    rows, curves, origin = [], {}, {}
+    for name in names:
+        out = os.path.join(args.out, name)
+        saved = _saved_row(os.path.join(out, "table_row.json"), key) if args.reuse else None
+        if saved is None:
+            saved = _run_row(table, name, out, key, grid)
+        rows.append(saved["row"])
+        curves[name] = np.asarray(saved["curve"])
+        origin[name] = saved["provenance"]
+        r = saved["row"]
+        print(f"{name:14s} ({r['interactions_mean']:.3g} +- {r['interactions_sd']:.2g}) success "
+              f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f}  "
+              f"{r['converged']}/{trials} converged  {r['sub_tasks'] or 'no'} sub-tasks  "
+              f"{r['wall_s']:.0f} s", flush=True)
+    devices = {runio.device_tag(p["device"]) for p in origin.values()}
+    if len(devices) > 1:
+        raise SystemExit(f"{table.name}: the rows under {args.out} come from different devices "
+                         f"({', '.join(sorted(devices))}); rerun them on one")
+    provenance = next(iter(origin.values()))
+
+    mean = {n: c.mean(0) for n, c in curves.items()}
+    cross = {n: first_crossing(grid, mean[n]) for n in names}
+    baselines = [n for n in names if table.rows[n][0] not in ("lsts", "lsts_ct")]
+    reached = [n for n in baselines if cross[n] is not None]
+    best = min(reached, key=lambda n: cross[n]) if reached else None
+    ttt = {}
+    if cross.get("lsts") is not None and best:
+        ttt["lsts_vs_" + best] = cross[best] - cross["lsts"]
+    if None not in (cross.get("lsts"), cross.get("lsts_ct")):
+        ttt["lsts_ct_vs_lsts"] = cross["lsts"] - cross["lsts_ct"]
+    at = int(np.searchsorted(grid, min(T_TEST_AT, budget), side="right") - 1)
+    tests = {}
+    if "lsts" in curves:
+        for n in names:
+            if n != "lsts":
+                r = stats.ttest_ind(curves["lsts"][:, at], curves[n][:, at], equal_var=False)
+                tests[n] = {"t": float(np.nan_to_num(r.statistic)),
+                            "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
+
+    tag = runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
+    base = os.path.join(RESULTS, f"{table.name}_{tag}")
+    figure = base + ".png"
+    _plot(grid, curves, figure, table.title)
+    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure)
+    runio.write_bytes(base + ".md", md.encode())
+    runio.write_json(base + ".json", {
+        "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
+        **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1), "rows": rows,
+        "time_to_threshold_95": ttt, "first_crossing_95": cross, "t_tests_at": float(grid[at]),
+        "t_tests": tests, "curve_grid": grid.tolist(),
+        "mean_curves": {n: v.tolist() for n, v in mean.items()}})
+    print(md)
+    print(f"wrote {base}.json, .md, .png")
+
+
+def _run_row(table, name, out, key, grid):
+    """One row's run: its table entry, per-trial curve on `grid`, provenance; saved in `out`."""
+    method, options = table.rows[name]
+    cfg, _ = parse_config(["--domain", table.domain, "--method", method, "--trials",
+                           str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
+                           "--out", out, "--progress", "false", "--checkpoint-every", "0",
+                           "--eval-every", "10", "--edge-budget", str(key["edge_budget"]),
+                           *options, *key["run_options"]])
+    t0 = time.perf_counter()
+    s = run(cfg)
+    wall = time.perf_counter() - t0
+    inter = np.array([t["interactions"] for t in s["trials"]], float)
+    final = np.array([t["final_success"] for t in s["trials"]])
+    stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
+    curve = curve_on_grid(np.load(os.path.join(out, "curves.npz")), grid, final, stopped)
+    row = {"method": name, "trials": key["trials"],
+           "converged": int(sum(t["converged"] for t in s["trials"])),
+           "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
+           "final_success_mean": float(final.mean()), "final_success_sd": float(final.std()),
+           "sub_tasks": s["settings"]["sub_tasks"], "wall_s": round(wall, 1),
+           "paper": table.paper.get(name), "settings": s["settings"]}
+    saved = {"key": key, "row": row, "curve": curve.tolist(), "provenance": runio.provenance()}
+    runio.write_json(os.path.join(out, "table_row.json"), saved)
+    return saved
+
+
+def _saved_row(path, key):
+    """The saved row at `path` if it was made with `key`'s settings, else None."""
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        saved = json.load(f)
+    return saved if saved.get("key") == key else None
+
+
+def _markdown(table, rows, cross, ttt, tests, at, figure):
+    def sci(m, sd):
+        return f"({m / 1e6:.2f} +- {sd / 1e6:.2f})e6"
+
+    lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
+             "paper success | crosses 95 % at |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        p_int, p_sd, p_succ = r["paper"] or (None, None, None)
+        c = cross[r["method"]]
+        lines.append(f"| {r['method']} | {sci(r['interactions_mean'], r['interactions_sd'])} | "
+                     f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f} | "
+                     f"{r['converged']}/{r['trials']} | {r['sub_tasks'] or 'whole task'} | "
+                     f"{sci(p_int, p_sd) if p_int else 'did not converge'} | "
+                     f"{p_succ if p_succ is not None else '-'} | "
+                     f"{f'{c:.3g}' if c is not None else 'never'} |")
+    lines += ["", "Time to threshold (95 % whole-task success, mean curves): "
+              + (", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or "not reached"),
+              "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", "",
+              "| row | t | p |", "|---|---:|---:|"]
+    lines += [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
+    lines += ["", f"Curves: {os.path.basename(figure)}", ""]
+    return "\n".join(lines)
+
+
+def _plot(grid, curves, path, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lsts_jax.spec.graph import atomic_savefig
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for n, c in curves.items():
+        mu, sd = c.mean(0), c.std(0)
+        ax.plot(grid, mu, label=n)
+        ax.fill_between(grid, np.clip(mu - sd, 0, 1), np.clip(mu + sd, 0, 1), alpha=0.15)
+    ax.axhline(THRESHOLD, ls=":", color="0.5")
+    ax.set_xscale("log")      # converging methods finish two orders of magnitude before the budget
+    ax.set_xlim(grid[1], grid[-1])
+    ax.set_xlabel("training interactions (log scale)")
+    ax.set_ylabel("whole-task success from S0")
+    ax.set_title(f"{title}: mean and one sd over trials")
+    ax.legend(fontsize=7)
+    atomic_savefig(fig, path)
+    plt.close(fig)
