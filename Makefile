@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small bench-turtlebot-env bench-panda-env clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-panda-env clean
 
 install: $(STAMP)
 
@@ -42,6 +42,14 @@ table1: $(STAMP)
 
 table1-small: $(STAMP)
 	$(PY) benchmarks/table1.py --small
+
+# The paper's Table 2 on search and rescue, with LSTS on the or-expanded spec beside it;
+# benchmarks/results/table2_<device>[_small].{json,md,png}
+table2: $(STAMP)
+	$(PY) benchmarks/table2.py
+
+table2-small: $(STAMP)
+	$(PY) benchmarks/table2.py --small
 
 bench-turtlebot-env: $(STAMP)
 	$(PY) -m benchmarks.bench_turtlebot_env

@@ -127,6 +127,7 @@ def main(table: Table, argv=None):
                             "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
 
     tag = runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
+    os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
     _plot(grid, curves, figure, table.title)

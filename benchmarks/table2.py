@@ -1,0 +1,34 @@
+"""Table 2 of the paper, regenerated: search and rescue (24 DAG paths), one shared Student.
+
+The paper's rows (LSTS, LFS, GSRS, QRM, TSCL) plus LSTS^ct, DiRL and DiRL^c, and LSTS on the
+same spec with `any_order` written out as the plain `or` of its 24 orderings
+(`lsts_expanded`, `--any-order expanded`: 120 sub-tasks against the lattice's 33), where the
+discard rule has the most to prune.
+
+    python benchmarks/table2.py            # GPU scale: 10 trials, budget 5e7
+    python benchmarks/table2.py --small    # this CPU: 3 trials, budget 2e6
+
+Writes benchmarks/results/table2_<device>[_small].{json,md,png}; benchmarks/paper_table.py says
+what is in them and how `--reuse` gathers a table over several calls. Any further option goes
+to every run (as `python -m lsts_jax.run` options).
+"""
+
+from __future__ import annotations
+
+try:
+    from benchmarks.paper_table import Table, main
+except ImportError:      # run as a script: benchmarks/ itself is on the path
+    from paper_table import Table, main
+
+METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
+TABLE2 = Table(
+    name="table2", domain="search_rescue",
+    rows={**{m: (m, ()) for m in METHODS}, "lsts_expanded": ("lsts", ("--any-order", "expanded"))},
+    # the paper's Table 2 (interactions mean, sd, success); the whole-task methods spent 5e7
+    paper={"lsts": (8.61e6, 0.12e6, "0.87 +- 0.04"), "lfs": (None, None, "0 +- 0 at 5e7"),
+           "gsrs": (None, None, "0.05 +- 0.04 at 5e7"), "qrm": (None, None, "0.05 +- 0.04 at 5e7"),
+           "tscl": (None, None, "0 +- 0 at 5e7")},
+    small=(3, 2e6, 2e5), full=(10, 5e7, 5e5), title="Search and rescue")
+
+if __name__ == "__main__":
+    main(TABLE2)
