@@ -3,7 +3,9 @@
 NineRooms, the easy-key edge (q0 -> q2) in chain mode from S0, for trials x envs-per-trial
 configurations. Each configuration compiles once (timed apart), then runs `--chunks` chunks per
 repeat; the figure is the median over `--repeats` repeats. Ratios are to the smallest
-configuration measured in the same run (1 trial x 16 envs, MLP); the authors' implementation is
+configuration measured in the same run (1 trial x 16 envs, separate-torso MLP); each size runs
+with separate actor and critic torsos (the default) and with one shared torso (`--shared-torso
+true`, about 40 % less update compute); the authors' implementation is
 quoted by the issue at about 1.1k interactions/s on a 2-core CPU (one env, batch-1 inference),
 shown beside ours as a reference, not re-measured here.
 
@@ -31,11 +33,12 @@ from lsts_jax.student.ppo import PPOConfig, Student
 AUTHORS_CPU = 1.1e3
 
 
-def measure(trials, envs, torso, chunks, repeats, rollout_len=128):
+def measure(trials, envs, torso, shared, chunks, repeats, rollout_len=128):
     domain = make_domain("gridworld")
     compiled = compile_spec(domain.spec, domain.predicates)
     view = GraphView(domain, compiled, allocated=100, reset_mode="chain")
-    cfg = PPOConfig(num_envs=envs, rollout_len=rollout_len, updates_per_chunk=1, torso=torso)
+    cfg = PPOConfig(num_envs=envs, rollout_len=rollout_len, updates_per_chunk=1, torso=torso,
+                    shared_torso=shared)
     student = Student(domain, view, cfg, max_learners=1, max_acting=compiled.graph.depth)
     easy = [i for i, e in enumerate(compiled.graph.edges) if str(e.reach).startswith("easy")][0]
     probs = np.zeros((view.num_nodes, view.num_policies), np.float32)
@@ -60,7 +63,7 @@ def measure(trials, envs, torso, chunks, repeats, rollout_len=128):
         rates.append(trials * cfg.chunk_interactions * chunks / (time.perf_counter() - t0))
     success = float(np.asarray(stats.successes[:, easy]).sum()
                     / max(np.asarray(stats.segments[:, easy]).sum(), 1))
-    return {"trials": trials, "envs_per_trial": envs, "network": f"{torso} [64, 64]",
+    return {"trials": trials, "envs_per_trial": envs, "network": cfg.network,
             "rollout_len": rollout_len, "chunk_interactions_per_trial": cfg.chunk_interactions,
             "compile_s": round(compile_s, 2), "interactions_per_s": statistics.median(rates),
             "repeats": rates, "last_chunk_success": success}
@@ -72,18 +75,19 @@ def main():
     ap.add_argument("--chunks", type=int, default=3)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    grid = [(1, 16, "mlp"), (1, 64, "mlp"), (1, 256, "mlp"),
-            (10, 16, "mlp"), (10, 64, "mlp"), (10, 256, "mlp")]
+    # (trials, envs per trial, torso, shared torso): both MLPs at every CPU size
+    grid = [(t, n, "mlp", shared) for shared in (False, True) for t in (1, 10)
+            for n in (16, 64, 256)]
     if args.gpu:
-        grid.append((1, 64, "cnn"))  # on CPUs XLA's convolutions are far too slow to matter
+        grid.append((1, 64, "cnn", False))  # on CPUs XLA's convolutions are far too slow
         # (10, 1024, "cnn") is left out: on the H100 (jax 0.11.2) XLA's autotuner hit
         # CUDA_ERROR_ILLEGAL_ADDRESS compiling the vmapped convolutions' backward pass.
-        grid += [(10, 1024, "mlp"), (10, 4096, "mlp")]
+        grid += [(10, n, "mlp", shared) for shared in (False, True) for n in (1024, 4096)]
     rows = []
-    for trials, envs, torso in grid:
-        r = measure(trials, envs, torso, args.chunks, args.repeats)
+    for trials, envs, torso, shared in grid:
+        r = measure(trials, envs, torso, shared, args.chunks, args.repeats)
         rows.append(r)
-        print(f"{trials:>3} trials x {envs:>5} envs {torso:>4}: "
+        print(f"{trials:>3} trials x {envs:>5} envs {r['network']:>18}: "
               f"{r['interactions_per_s']:>12,.0f} interactions/s  (compile {r['compile_s']} s)",
               flush=True)
     base = rows[0]["interactions_per_s"]

@@ -14,11 +14,18 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
-from .episodes import RESET_MODES
+from .episodes import EDGE_POLICIES, EDGE_REWARDS, RESET_MODES
 from .spec import ANY_ORDER_FORMS
 from .student.ppo import PPOConfig
 
 _PPO = PPOConfig()
+
+HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on reaching) or "
+                       "dense (DiRL's: shaping toward the reach predicate and a sticky safety "
+                       "penalty; needs a domain with quantitative predicate values)",
+        "tscl_policy": "TSCL's Student: shared (one network for every edge, the edge's one-hot "
+                       "in its input: the paper's) or per_edge (one policy per edge)"}
+"""What an option does, for `--help`, where its name and default do not say it."""
 
 
 class ConfigError(ValueError):
@@ -62,8 +69,11 @@ class RunConfig:
     gamma_rs: float = 0.9             # GSRS value-iteration discount
     edge_budget: float = 5e5          # DiRL: interactions per edge (DiRL^c: the cap)
     eval_segments: int = 100          # DiRL: rollouts estimating an edge's success
+    edge_reward: str = "sparse"       # graph methods: sparse (LSTS) | dense (DiRL's quantitative)
     tscl_variant: str = "online"      # TSCL teacher: online | window | sampling
     tscl_selection: str = "epsilon"   # TSCL selection on |progress|: epsilon (0.1) | boltzmann
+    tscl_policy: str = "shared"       # TSCL Student: shared (one edge-conditioned net, the
+                                      # paper's) | per_edge (one policy per edge)
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
     # settings are HERConfig's defaults, student/her.py, but for num_envs, window and her_algo)
@@ -86,6 +96,7 @@ class RunConfig:
     advantage: str = _PPO.advantage
     torso: str = _PPO.torso
     hidden: tuple = field(default=_PPO.hidden)
+    shared_torso: bool = _PPO.shared_torso   # one torso under actor and critic
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
     shard: bool = True                # shard the trial axis over all devices when >1
@@ -106,12 +117,16 @@ class RunConfig:
         self.domain_kwargs()
         if self.learner == "her" and METHODS[self.method].make_student is not None:
             bad("student", self.student, f"method {self.method} needs the PPO student")
+        if self.learner == "her" and self.edge_reward == "dense":
+            bad("edge_reward", self.edge_reward,
+                "the HER student learns from its own sparse reward: use --student ppo")
         choices = {"student": ("auto", "ppo", "her"), "her_algo": ("ddpg", "sac"),
                    "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
                    "potential": ("distance", "value"), "any_order": ANY_ORDER_FORMS,
                    "tscl_variant": ("online", "window", "sampling"),
-                   "tscl_selection": ("epsilon", "boltzmann")}
+                   "tscl_selection": ("epsilon", "boltzmann"), "tscl_policy": EDGE_POLICIES,
+                   "edge_reward": EDGE_REWARDS}
         for name, options in choices.items():
             if getattr(self, name) not in options:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
@@ -252,8 +267,10 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     ap.add_argument("--config", help="YAML or JSON file of options (flags override it)")
     ap.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its checkpoint")
     for f in fields(RunConfig):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        about = f"{HELP[f.name]}; " if f.name in HELP else ""
         ap.add_argument("--" + f.name.replace("_", "-"), dest=f.name, metavar=f.name.upper(),
-                        help=f"default: {f.default if f.default is not dataclasses.MISSING else f.default_factory()}")
+                        help=f"{about}default: {default}")
     return ap
 
 

@@ -2,7 +2,8 @@
 
 A domain is an environment with gymnax's functional API plus three facts: the predicate names its
 labels follow, how an observation becomes network input, and (optionally) a hand-placed start
-state per abstract-graph node of its default spec (the authors' "teleport" starts). The engine
+state per abstract-graph node of its default spec (the authors' "teleport" starts). An env may
+also give quantitative labels (`label_values`), for DiRL's dense edge reward. The engine
 knows nothing of sub-tasks; everything about rewards lives in lsts_jax.episodes.
 """
 
@@ -45,6 +46,16 @@ class Domain:
 
     def labels(self, state) -> jax.Array:
         return self.env.labels(state, self.params)
+
+    @property
+    def quantitative(self) -> bool:
+        """The env also gives quantitative labels (`label_values`), which DiRL's dense edge
+        reward needs; a domain without them can only use the sparse one."""
+        return hasattr(self.env, "label_values")
+
+    def label_values(self, state) -> jax.Array:
+        """float32[P] in label order, > 0 exactly when the predicate holds (lsts_jax.tasks)."""
+        return self.env.label_values(state, self.params)
 
     def reset(self, key):
         return self.env.reset(key, self.params)

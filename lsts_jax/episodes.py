@@ -2,14 +2,36 @@
 
 Two *views* turn environment steps into learning signals for a stack of K policies:
 
-``GraphView`` (LSTS, LSTS^ct, DiRL, TSCL): policies are the abstract graph's edges. An episode
-sits at a node q and follows edge e (its policy acts). Edge e = (q -> p) succeeds when its reach
-predicate holds while its constraint pointer has not run out and no sibling's reach predicate
-holds (the paper's reach-avoid Task(q, p)); it fails on a sibling's predicate, on the constraint
-list running out (DiRL's pointer rule), on a terminal hazard (lava) or when its `allocated` steps
-are spent. Reward on success: ``1 - 0.9 * steps / allocated``, else 0. On success the episode
-moves to p and draws the next edge from the plan's row ``edge_probs[p]``; a zero row ends the
-episode there (a whole-task success when p is final). Resets put the episode at the plan's ``start_node`` by one of three modes:
+``GraphView`` (LSTS, LSTS^ct, DiRL, TSCL): the tasks are the abstract graph's edges. An episode
+sits at a node q and follows edge e. Edge e = (q -> p) succeeds when its reach predicate holds
+while its constraint pointer has not run out and no sibling's reach predicate holds (the paper's
+reach-avoid Task(q, p)); it fails on a sibling's predicate, on the constraint list running out
+(DiRL's pointer rule), on a terminal hazard (lava) or when its `allocated` steps are spent. On
+success the episode moves to p and draws the next edge from the plan's row ``edge_probs[p]``; a
+zero row ends the episode there (a whole-task success when p is final).
+
+Who acts (``edge_policies``): ``per_edge``, one policy per edge (LSTS, DiRL: an edge's policy is
+trained once and then frozen), or ``shared``, one network for every edge with the edge's one-hot
+appended to its input (the TSCL paper's task-conditioned Student). The one-hot names the edge,
+not its target node: edges into one node can have different reach predicates (any_order
+lattices), which a target one-hot would give one input. Either way statistics and
+``Plan.trainable`` are per edge (``task``); only the edge's own, trainable steps train its network
+(the route walked to its source in chain mode trains nothing, even through a shared network).
+
+Edge reward (``edge_reward``): ``sparse``, the LSTS reward ``1 - 0.9 * steps / allocated`` on
+success, else 0; or ``dense``, DiRL's quantitative reward: the same success reward, plus
+potential-based shaping ``gamma * Phi_e(s') - Phi_e(s)`` toward the edge's reach predicate
+(Phi_e = its value under the domain's quantitative labels, capped at 0: 0 where it holds, minus
+the distance to holding elsewhere), plus a penalty of ``SAFETY_PENALTY`` on every step once the
+constraint list has run out. As in DiRL's reach environment, a broken constraint then no longer
+ends the segment: the penalty sticks for the rest of it (it cannot succeed any more and ends with
+its allocation, a terminal hazard or a sibling's predicate), so breaking early costs more than
+breaking late. Phi is not zeroed where a segment ends (a failure would then collect -Phi(s) >= 0
+on its last step, as much shaping as reaching collects): a segment's shaping sums to
+``gamma^T Phi(s_T) - Phi(s_0)``, so every success is worth more than every failure. Dense needs a
+domain with quantitative labels (``Domain.quantitative``).
+
+Resets put the episode at the plan's ``start_node`` by one of three modes:
 
 * ``chain`` (the paper): from s0 ~ S0 at q0, walking the plan's learned edges to the start node
   (those steps are *prefix* interactions, counted apart);
@@ -22,10 +44,11 @@ reward on acceptance (same formula with the whole horizon), failure on the rejec
 terminal hazard or the horizon. The machine state can be appended to the observation and can
 select the policy (QRM's policy bank).
 
-Both views expose the same four functions used by the Student's rollout: ``reset`` (a fresh
-slot), ``policy`` (which of the K policies acts), ``acting`` (which policies a plan can make
-act, so that only their networks run) and ``after_step`` (reward, segment end, episode
-end, statistics) so one PPO serves every method.
+Both views expose the same functions used by the Student's rollout: ``reset`` (a fresh slot),
+``policy`` (which of the K policies acts), ``task`` (which of the ``num_tasks`` statistics a step
+counts for: the edge, or for MachineView the policy), ``acting`` and ``trainable`` (which
+policies a plan can make act or train, so that only their networks run) and ``after_step``
+(reward, segment end, episode end, statistics) so one PPO serves every method.
 """
 
 from __future__ import annotations
@@ -42,6 +65,11 @@ from .spec import CompiledSpec
 from .tasks import SubTaskTable, bool_values
 
 RESET_MODES = ("chain", "reached", "teleport")
+EDGE_POLICIES = ("shared", "per_edge")
+EDGE_REWARDS = ("sparse", "dense")
+# DiRL's safety_penalty, charged per step; DiRL charges the violated constraint's value instead
+# where that is worse, which boolean labels (+1 / -1) never are
+SAFETY_PENALTY = 1.0
 
 
 @struct.dataclass
@@ -50,17 +78,17 @@ class Slot:
     env_state: Any
     obs: Any
     node: jax.Array       # abstract node (GraphView) or machine state (MachineView)
-    edge: jax.Array       # active policy / edge id
+    edge: jax.Array       # active edge (GraphView) or policy (MachineView) id
     pointer: jax.Array    # constraint pointer of the active edge
     t_seg: jax.Array      # steps in the current segment (edge or whole episode)
-    prefix: jax.Array     # bool: the active edge is walked by a frozen policy (chain prefix)
+    prefix: jax.Array     # bool: the active edge does not train (a chain prefix, walked as is)
 
 
 @struct.dataclass
 class Plan:
     """The Teacher's orders for one trial and one chunk (arrays only: no recompiles)."""
     edge_probs: jax.Array   # float[N, K]: on entering node q, draw the edge from row q
-    trainable: jax.Array    # bool[K]: whose transitions update their policy
+    trainable: jax.Array    # bool[num_tasks]: whose transitions update their policy
     start_node: jax.Array   # int: where episodes begin (chain mode walks there from q0)
 
 
@@ -101,19 +129,29 @@ class GraphView:
     """Sub-task episodes over the abstract graph's edges (module docstring)."""
 
     def __init__(self, domain: Domain, compiled: CompiledSpec, allocated: int = 100,
-                 reset_mode: str = "chain", buffer_size: int = 64):
-        if reset_mode not in RESET_MODES:
-            raise ValueError(f"reset mode must be one of {', '.join(RESET_MODES)}, "
-                             f"got {reset_mode!r}")
+                 reset_mode: str = "chain", buffer_size: int = 64,
+                 edge_policies: str = "per_edge", edge_reward: str = "sparse",
+                 gamma: float = 0.99):
+        for what, value, options in (("reset mode", reset_mode, RESET_MODES),
+                                     ("edge policies", edge_policies, EDGE_POLICIES),
+                                     ("edge reward", edge_reward, EDGE_REWARDS)):
+            if value not in options:
+                raise ValueError(f"{what} must be one of {', '.join(options)}, got {value!r}")
         if reset_mode == "teleport" and domain.teleport is None:
             raise ValueError(f"domain {domain.name!r} has no hand-placed starts: use reset mode "
                              "'chain' or 'reached'")
+        if edge_reward == "dense" and not domain.quantitative:
+            raise ValueError(f"domain {domain.name!r} has no quantitative predicate values "
+                             "(label_values), which the dense edge reward needs: use 'sparse'")
         self.domain, self.graph = domain, compiled.graph
         self.table = SubTaskTable.build(compiled.graph, domain.predicates)
-        self.num_policies = self.table.num_edges
+        self.num_tasks = self.table.num_edges
+        self.edge_policies, self.edge_reward, self.gamma = edge_policies, edge_reward, gamma
+        self.shared = edge_policies == "shared"
+        self.num_policies = 1 if self.shared else self.num_tasks
         self.num_nodes = compiled.graph.num_nodes
         self.allocated, self.reset_mode, self.buffer_size = allocated, reset_mode, buffer_size
-        self.extra_dim = 0
+        self.extra_dim = self.num_tasks if self.shared else 0
         self.final = np.isin(np.arange(self.num_nodes), compiled.graph.final)
 
     # -- per-trial state beyond the slots: the reached-state buffer
@@ -152,33 +190,59 @@ class GraphView:
         return Slot(state, obs, node, edge, jnp.int32(0), jnp.int32(0),
                     ~plan.trainable[jnp.maximum(edge, 0)])
 
-    def policy(self, slot: Slot):
+    def task(self, slot: Slot):
         return jnp.maximum(slot.edge, 0)
 
-    def acting(self, plan: Plan):
-        """bool[K]: the edges an episode can follow under `plan` (drawn from its rows)."""
-        return plan.edge_probs.max(0) > 0
+    def policy(self, slot: Slot):
+        return jnp.zeros_like(slot.edge) if self.shared else self.task(slot)
 
-    def policy_name(self, k: int) -> str:
+    def _policies(self, edges):
+        """bool[E] over edges -> bool[K] over policies: the shared one where any edge is set."""
+        return edges.any(keepdims=True) if self.shared else edges
+
+    def acting(self, plan: Plan):
+        """bool[K]: the policies of the edges an episode can follow under `plan`."""
+        return self._policies(plan.edge_probs.max(0) > 0)
+
+    def trainable(self, plan: Plan):
+        """bool[K]: the policies of the plan's trainable edges."""
+        return self._policies(plan.trainable)
+
+    def task_name(self, k: int) -> str:
         e = self.graph.edges[k]
         return f"{e.src}->{e.dst}"
 
     def extra(self, slot: Slot):
-        return jnp.zeros((0,), jnp.float32)
+        if not self.shared:
+            return jnp.zeros((0,), jnp.float32)
+        return jax.nn.one_hot(self.task(slot), self.num_tasks, dtype=jnp.float32)
+
+    def potential(self, values, e):
+        """Phi_e of the dense reward from quantitative labels float[P]: edge e's reach value,
+        capped at 0 (0 where it holds; the cap also tames an unbounded `true`)."""
+        return jnp.minimum(self.table.edge_values(values)[0][e], 0.0)
 
     def after_step(self, key, slot: Slot, state, obs, terminated, plan: Plan):
         """Advance the task after one env step; returns (slot before any reset, StepInfo)."""
         t = self.table
-        e = jnp.maximum(slot.edge, 0)
-        reach, cons = t.edge_values(bool_values(self.domain.labels(state)))
+        e = self.task(slot)
+        dense = self.edge_reward == "dense"
+        values = self.domain.label_values(state) if dense else None
+        labels = values > 0 if dense else self.domain.labels(state)
+        reach, cons = t.edge_values(bool_values(labels))
         reach = reach > 0
         pointer = t.advance(slot.pointer, cons[e] > 0, e)
         t_seg = slot.t_seg + 1
         broke = pointer >= jnp.asarray(t.num_constraints)[e]
         avoided = t.avoid_hit(reach)[e]
         success = reach[e] & ~broke & ~avoided
-        fail = ~success & (broke | avoided | terminated | (t_seg >= self.allocated))
+        ends = avoided | terminated | (t_seg >= self.allocated)
+        fail = ~success & (ends if dense else ends | broke)
         reward = jnp.where(success, 1.0 - 0.9 * t_seg / self.allocated, 0.0)
+        if dense:
+            before = self.domain.label_values(slot.env_state)
+            reward = (reward + self.gamma * self.potential(values, e)
+                      - self.potential(before, e) - jnp.where(broke, SAFETY_PENALTY, 0.0))
         nxt_node = jnp.where(success, jnp.asarray(t.dst)[e], slot.node)
         nxt_edge = jnp.where(success, self._draw_edge(key, plan, nxt_node), slot.edge)
         ends_here = success & (nxt_edge < 0)
@@ -216,6 +280,7 @@ class MachineView:
         self.horizon = horizon
         self.machine_in_obs, self.policy_per_state = machine_in_obs, policy_per_state
         self.num_policies = rm.num_states if policy_per_state else 1
+        self.num_tasks = self.num_policies
         self.extra_dim = rm.num_states if machine_in_obs else 0
         self.potential = None if shaping is None else jnp.asarray(shaping, jnp.float32)
         self.gamma = gamma
@@ -236,11 +301,16 @@ class MachineView:
     def policy(self, slot: Slot):
         return self._policy_of(slot.node)
 
+    task = policy   # statistics per policy: the whole task, or each machine state's head
+
     def acting(self, plan: Plan):
         """bool[K]: every policy may act (the machine state picks it)."""
         return jnp.ones(self.num_policies, bool)
 
-    def policy_name(self, k: int) -> str:
+    def trainable(self, plan: Plan):
+        return plan.trainable
+
+    def task_name(self, k: int) -> str:
         return f"u{k}" if self.policy_per_state else "whole task"
 
     def extra(self, slot: Slot):

@@ -38,9 +38,17 @@ def edge_eta(cfg, graph) -> float:
     return cfg.eta ** (1.0 / graph.depth) if cfg.eta_per_path else cfg.eta
 
 
-def _graph_view(domain, compiled, cfg):
+def _graph_view(domain, compiled, cfg, edge_policies="per_edge"):
+    """Sub-task episodes with `--edge-reward` (any graph method; DiRL's is dense) and, as LSTS
+    and DiRL train and freeze edges one by one, one policy per edge unless told otherwise."""
     allocated = cfg.allocated or domain.notes.get("allocated", 100)
-    return GraphView(domain, compiled, allocated=allocated, reset_mode=cfg.reset_mode)
+    return GraphView(domain, compiled, allocated=allocated, reset_mode=cfg.reset_mode,
+                     edge_policies=edge_policies, edge_reward=cfg.edge_reward, gamma=cfg.gamma)
+
+
+def _tscl_view(domain, compiled, cfg):
+    """TSCL's Student: one task-conditioned network (the paper's) or one policy per edge."""
+    return _graph_view(domain, compiled, cfg, cfg.tscl_policy)
 
 
 def _lsts_teacher(continuing):
@@ -95,12 +103,14 @@ METHODS = {
                    _graph_view, _lsts_teacher(False), max_learners=1, max_acting=_depth),
     "lsts_ct": Method("lsts_ct", "LSTS^ct: LSTS continuing past the learner's node",
                       _graph_view, _lsts_teacher(True)),
-    "dirl": Method("dirl", "DiRL: Dijkstra over the graph, a fixed budget per edge",
+    "dirl": Method("dirl", "DiRL: Dijkstra over the graph, a fixed budget per edge; the sparse "
+                   "LSTS edge reward or DiRL's dense one (--edge-reward)",
                    _graph_view, _dirl_teacher(False), max_learners=1, max_acting=_depth),
     "dirl_c": Method("dirl_c", "DiRL^c: DiRL, each edge until the LSTS convergence test",
                      _graph_view, _dirl_teacher(True), max_learners=1, max_acting=_depth),
     "tscl": Method("tscl", "TSCL: learning-progress curriculum over every edge, no graph "
-                   "guidance (one policy per edge)", _graph_view, _tscl_teacher,
+                   "guidance; one shared edge-conditioned policy (the paper's) or one per edge "
+                   "(--tscl-policy)", _tscl_view, _tscl_teacher,
                    max_learners=1, max_acting=_depth),
     # LFS's observation carries no machine state: every built-in domain shows progress in
     # its own observation (held items, open doors, object positions), BASELINES.md's rule.

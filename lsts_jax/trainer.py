@@ -171,7 +171,7 @@ class Run:
                     continue
                 t.observe(r)
                 rates = [window_rate(r, k, cfg.window)[0]
-                         for k in range(self.view.num_policies)]
+                         for k in range(self.view.num_tasks)]
                 rec = {"step": self.step, "trial": i, "edge": int(edges[i]),
                        "interactions": t.interactions, "success": rates,
                        "episode_success": r.episode_successes / max(r.episodes, 1.0),
@@ -209,8 +209,8 @@ class Run:
         eval_episodes) episodes, on a copy of the carry (training goes on unchanged),
         sampling actions as in training (argmax policies can loop forever on a no-op in these
         deterministic grids; the HER Student acts without exploration noise). Returns per
-        trial (success rate, evaluation interactions, and per policy the success rate of its
-        segments: float[T, K], NaN where it never acted)."""
+        trial (success rate, evaluation interactions, and per task (edge) the success rate of
+        its segments: float[T, num_tasks], NaN where it never acted)."""
         everyone = range(self.cfg.trials)
         plan = self._plans("eval_plan", everyone)   # a new plan restarts episodes from S0
         carry = place(jax.tree.map(jnp.asarray, self.full_carry()),
@@ -219,7 +219,7 @@ class Run:
             self._eval_chunk = self.student.compiled_chunk(train=False)
         chunk, episodes = self._eval_chunk, episodes or self.cfg.eval_episodes
         eps, wins, steps = (np.zeros(self.cfg.trials) for _ in range(3))
-        segments, seg_wins = (np.zeros((self.cfg.trials, self.view.num_policies))
+        segments, seg_wins = (np.zeros((self.cfg.trials, self.view.num_tasks))
                               for _ in range(2))
         while eps.min() < episodes:
             carry, s = chunk(carry, plan)
@@ -244,7 +244,7 @@ class Run:
                            "interactions": int(t.interactions),
                            "final_success": float(success[i]),
                            "eval_interactions": int(eval_steps[i]),
-                           "eval_policy_success": {self.view.policy_name(k): float(edge_success[i, k])
+                           "eval_policy_success": {self.view.task_name(k): float(edge_success[i, k])
                                                    for k in acted},
                            "path": s.get("path", []),
                            **{k: v for k, v in s.items()
@@ -255,8 +255,10 @@ class Run:
                    "settings": {"domain_options": cfg.domain_kwargs(),
                                 "reset_mode": cfg.reset_mode,
                                 "allocated": getattr(self.view, "allocated", None),
+                                "edge_policies": getattr(self.view, "edge_policies", None),
+                                "edge_reward": getattr(self.view, "edge_reward", None),
                                 "student": cfg.learner,
-                                "network": (f"{cfg.torso} {list(cfg.hidden)}"
+                                "network": (cfg.ppo().network
                                             if cfg.learner == "ppo" else
                                             f"mlp {list(cfg.her().hidden)} ({cfg.her_algo})"),
                                 "chunk_interactions": cfg.chunk_interactions,
@@ -278,7 +280,7 @@ class Run:
         return summary
 
     def _write_curves(self):
-        k = self.view.num_policies
+        k = self.view.num_tasks
         arrays = {}
         for i in range(self.cfg.trials):
             rows = [c for c in self.curves if c["trial"] == i]
@@ -304,8 +306,8 @@ class Run:
             x = np.array([c["interactions"] for c in rows])
             y = np.array([c["success"] for c in rows])
             for k in range(y.shape[1]):
-                label = (f"q{edges[k].src}->q{edges[k].dst}" if self.cfg.method.startswith("lsts")
-                         else f"policy {k}")
+                label = (f"q{edges[k].src}->q{edges[k].dst}" if isinstance(self.view, GraphView)
+                         else f"policy {k}")   # curves are per task: edges for graph methods
                 ax.plot(x, y[:, k], label=label)
             for n in summary["trials"][0].get("converged_at", {}).values():
                 ax.axvline(n, ls="--", color="0.5", lw=0.8)

@@ -162,12 +162,25 @@ def test_qrm_trains_heads_that_never_acted():
         np.testing.assert_array_equal(a[0, rm.accepting[0]], b[0, rm.accepting[0]])
 
 
-@pytest.mark.parametrize("method", ["dirl_c", "tscl", "gsrs", "qrm", "rm_ppo"])
-def test_method_runs_end_to_end(method, tmp_path):
+@pytest.mark.parametrize("method, options, policies, reward", [
+    ("dirl_c", [], "per_edge", "sparse"),
+    ("dirl", ["--edge-reward", "dense"], "per_edge", "dense"),
+    ("tscl", [], "shared", "sparse"),
+    ("gsrs", [], None, None), ("qrm", [], None, None), ("rm_ppo", [], None, None)])
+def test_method_runs_end_to_end(method, options, policies, reward, tmp_path):
+    """Each method finishes a tiny run; summary.json names the Student's edge policies and the
+    edge reward (None: whole-task methods), and the final evaluation walks edges (TSCL's shared
+    network included: its answer path is evaluated edge by edge)."""
     cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path),
                                    "--budget", "4e4", "--edge-budget", "1e4",
-                                   "--eval-segments", "20", "--reset-mode", "chain"])
+                                   "--eval-segments", "20", "--reset-mode", "chain", *options])
     s = run(cfg)
     assert s["method"] == method and len(s["trials"]) == 2
     assert all(t["interactions"] >= 4e4 or t["converged"] for t in s["trials"])
-    assert json.loads((tmp_path / "summary.json").read_text())["method"] == method
+    written = json.loads((tmp_path / "summary.json").read_text())
+    assert written["method"] == method
+    assert (written["settings"]["edge_policies"], written["settings"]["edge_reward"]) == \
+        (policies, reward)
+    if policies:
+        assert all(set(t["eval_policy_success"]) <= {"0->1", "1->2", "2->3"}
+                   and "0->1" in t["eval_policy_success"] for t in s["trials"])

@@ -48,8 +48,12 @@ def train(student, plan, trials=1, chunks=10, seed=0):
     return carry, history
 
 
-def test_ppo_learns_the_corridor():
-    _, view, st = make(length=11)
+@pytest.mark.parametrize("shared", [False, True], ids=["separate", "shared-torso"])
+def test_ppo_learns_the_corridor(shared):
+    _, view, st = make(length=11, cfg=dataclasses.replace(CFG, shared_torso=shared))
+    params = st.init_params(jax.random.split(jax.random.PRNGKey(0), 1))["params"]
+    assert set(params) == ({"shared_torso", "actor_head", "critic_head"} if shared else
+                           {"actor_torso", "critic_torso", "actor_head", "critic_head"})
     plan = route_plan(view, {0: 0}, [True])
     carry, hist = train(st, plan, trials=2, chunks=12)
     window = np.asarray(carry.outcomes)[:, 0]          # last 100 outcomes per trial

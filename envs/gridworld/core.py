@@ -258,8 +258,23 @@ class GridWorld(environment.Environment):
         return jnp.stack(values) if values else jnp.zeros((0,), bool)
 
     def label_values(self, state: GridState, params: GridParams | None = None) -> jax.Array:
-        """float32[P]: the quantitative labels. On a grid a predicate holds or not, so 0 / 1."""
-        return self.labels(state, params).astype(jnp.float32)
+        """float32[P]: quantitative labels, > 0 exactly when the predicate holds (the convention
+        of lsts_jax.tasks), for DiRL's dense edge reward, which needs to know how far a false
+        predicate is from holding: 1 where it holds, else minus the Manhattan distance from the
+        agent to the nearest cell that can make it hold (the item to carry, the door to open,
+        the object to remove, the object to stand on; the grid's height plus width when no cell
+        can). Walls are ignored, as DiRL's own room predicates ignore them: one masked minimum
+        over the grid, where a BFS would cost a search per state."""
+        ys, xs = jnp.indices((self.height, self.width))
+        distance = jnp.abs(xs - state.pos[0]) + jnp.abs(ys - state.pos[1])
+        far = self.height + self.width
+        nearest = []
+        for _, kind, arg in self.predicates:
+            channel = O.OBJ if kind == "on" else O.NAME
+            target = state.grid[..., channel] == arg
+            nearest.append(jnp.where(target, distance, far).min())
+        nearest = jnp.stack(nearest) if nearest else jnp.zeros((0,), jnp.int32)
+        return jnp.where(self.labels(state, params), 1.0, -nearest).astype(jnp.float32)
 
 
 def from_map(text: str, view_size: int = 0, max_steps: int | None = None):

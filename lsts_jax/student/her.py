@@ -322,6 +322,9 @@ class HERStudent(Student):
         if not domain.continuous:
             raise ValueError(f"the HER Student needs continuous actions; domain {domain.name!r} "
                              "has discrete ones: use the PPO Student")
+        if view.num_policies != view.num_tasks:
+            raise ValueError("the HER Student relabels goals per policy and needs one policy per "
+                             "edge: use --tscl-policy per_edge")
         self.domain, self.view, self.cfg = domain, view, config
         self.num_policies = view.num_policies
         self.max_learners = min(max_learners or view.num_policies, view.num_policies)

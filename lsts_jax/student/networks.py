@@ -12,7 +12,8 @@ Two torsos:
 * ``cnn``: the paper's 2 conv + 2 dense (Conv 16 3x3 -> ReLU -> Conv 32 3x3 -> ReLU -> flatten ->
   Dense(h) -> ReLU -> Dense(h) -> ReLU). XLA's CPU convolutions are slow; pick per device by
   measurement (benchmarks/bench_student.py) and every figure names the network it used.
-Actor and critic have separate torsos, as the authors' code does.
+Actor and critic have separate torsos, as the authors' code does, or one shared torso
+(`--shared-torso true`: about 40 % less update compute, measured in benchmarks/bench_student.py).
 
 Initialisation: variance scaling with the scales of PureJaxRL's orthogonal init (sqrt 2 for
 hidden layers, 0.01 for the policy head, 1 for the value head), drawn as truncated normals.
@@ -60,27 +61,30 @@ class _CNNTorso(nn.Module):
 
 class ActorCritic(nn.Module):
     """(grid, extra) -> (actor output[num_actions], value); the actor output is what the
-    action distribution reads (student/distributions.py: logits, or mean and log-std). `grid` is float[H, W, C]; `extra` a float vector
-    (agent direction, carried item, machine state one-hot, ...) joined after the torso."""
+    action distribution reads (student/distributions.py: logits, or mean and log-std). `grid`
+    is float[H, W, C]; `extra` a float vector (agent direction, carried item, machine state
+    one-hot, ...) joined after the torso (the MLP's: before it). `shared`: one torso under both
+    heads, which halves the update's FLOPs (most of a CPU's time per interaction); the default
+    keeps separate actor and critic torsos, as PureJaxRL and the authors' code do."""
     num_actions: int
     torso: str = "mlp"
     hidden: Sequence[int] = (64, 64)
+    shared: bool = False
 
     @nn.compact
     def __call__(self, grid, extra):
         torso = {"mlp": _MLPTorso, "cnn": _CNNTorso}[self.torso]
 
-        def head(out_dim, scale, name):
+        def features(name):
             if self.torso == "mlp":
                 flat = grid.reshape(grid.shape[:-3] + (-1,))
-                z = torso(self.hidden, name=f"{name}_torso")(jnp.concatenate([flat, extra], -1))
-            else:
-                z = torso(self.hidden, name=f"{name}_torso")(grid)
-                z = jnp.concatenate([z, extra], -1)
-            return nn.Dense(out_dim, kernel_init=scaled(scale), name=f"{name}_head")(z)
+                return torso(self.hidden, name=f"{name}_torso")(jnp.concatenate([flat, extra], -1))
+            return jnp.concatenate([torso(self.hidden, name=f"{name}_torso")(grid), extra], -1)
 
-        logits = head(self.num_actions, 0.01, "actor")
-        value = head(1, 1.0, "critic")[..., 0]
+        z_actor = features("shared" if self.shared else "actor")
+        z_critic = z_actor if self.shared else features("critic")
+        logits = nn.Dense(self.num_actions, kernel_init=scaled(0.01), name="actor_head")(z_actor)
+        value = nn.Dense(1, kernel_init=scaled(1.0), name="critic_head")(z_critic)[..., 0]
         return logits, value
 
 

@@ -8,12 +8,15 @@
   x = updates_per_chunk * rollout_len * num_envs interactions per trial; `train_trials` is its
   jitted vmap over the trial axis.
 
-Per-policy masked update: every transition carries the policy that acted; the loss weights each
-sample by ``trainable[policy] / count[policy]`` (each trainable policy gets the mean loss of its
-own samples), gradients are clipped per policy, Adam runs per policy (vmapped optimiser state),
-and parameters and optimiser state of frozen policies are kept bit-identical with a `where` on
-the policy axis. Which policies train is data (the plan), so changing the learner never
-recompiles.
+Per-policy masked update: every transition carries the policy that acted and the task it served
+(the view's: an edge, or the policy itself), and whether the plan trains that task (``learn``);
+the loss weights each sample by ``learn / count[policy]`` (each trainable policy gets the mean
+loss of its own learning samples), gradients are clipped per policy, Adam runs per policy
+(vmapped optimiser state), and parameters and optimiser state of frozen policies are kept
+bit-identical with a `where` on the policy axis. Which policies train is data (the plan), so
+changing the learner never recompiles. Statistics (`Stats`, the outcome windows) are per task:
+with one policy per edge tasks and policies coincide; a shared task-conditioned policy (TSCL)
+still gives the Teacher each edge's numbers.
 
 Defaults and their sources: gamma 0.99, GAE lambda 0.95, clip 0.2, value coefficient 0.5,
 entropy 0.01, 4 epochs x 4 minibatches, lr 2.5e-4, grad norm 0.5 (PureJaxRL's tuned PPO, the
@@ -55,6 +58,7 @@ class PPOConfig:
     advantage: str = "gae"        # "gae" | "mc" (the authors': normalised Monte-Carlo returns)
     torso: str = "mlp"            # "mlp" | "cnn" (the paper's 2 conv + 2 dense)
     hidden: tuple[int, ...] = (64, 64)
+    shared_torso: bool = False    # one torso under actor and critic (networks.py)
     window: int = 100             # per-policy outcome window (the convergence test's W)
 
     def __post_init__(self):
@@ -69,6 +73,11 @@ class PPOConfig:
     def chunk_interactions(self) -> int:
         return self.updates_per_chunk * self.rollout_len * self.num_envs
 
+    @property
+    def network(self) -> str:
+        """How results name the network: torso, widths, and whether the torso is shared."""
+        return f"{self.torso} {list(self.hidden)}" + (" shared" if self.shared_torso else "")
+
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -80,8 +89,8 @@ class Carry:
     slots: object          # Slot with a leading env axis
     memory: object         # the view's per-trial memory (reached-state buffer)
     key: jax.Array
-    outcomes: jax.Array    # bool[K, W]: last W segment outcomes per policy
-    out_head: jax.Array    # int32[K]: segments recorded per policy (ever)
+    outcomes: jax.Array    # bool[num_tasks, W]: last W segment outcomes per task
+    out_head: jax.Array    # int32[num_tasks]: segments recorded per task (ever)
     interactions: jax.Array  # int32: all env steps of this trial so far
     plan: Plan             # the plan of the last chunk: a new plan restarts the episodes
 
@@ -89,7 +98,7 @@ class Carry:
 
 @struct.dataclass
 class Stats:
-    """Per trial, per policy (K axis) unless said otherwise, for one chunk."""
+    """Per trial, per task (the view's num_tasks axis) unless said otherwise, for one chunk."""
     segments: jax.Array        # segments ended
     successes: jax.Array
     return_sum: jax.Array      # summed rewards of those segments' steps
@@ -111,13 +120,14 @@ class Student:
         than `max_acting` acting policies is refused (`check_plans`)."""
         self.domain, self.view, self.cfg = domain, view, config
         self.dist = for_domain(domain)
-        self.net = ActorCritic(self.dist.head_size, config.torso, tuple(config.hidden))
+        self.net = ActorCritic(self.dist.head_size, config.torso, tuple(config.hidden),
+                               config.shared_torso)
         self.tx = optax.adam(config.lr, eps=1e-5)
         obs, _ = domain.reset(jax.random.PRNGKey(0))
         grid, extra = domain.features(obs)
         self.grid_shape = grid.shape
         self.extra_dim = extra.shape[-1] + view.extra_dim
-        self.num_policies = view.num_policies
+        self.num_policies, self.num_tasks = view.num_policies, view.num_tasks
         self.max_learners = min(max_learners or view.num_policies, view.num_policies)
         self.max_acting = min(max_acting or view.num_policies, view.num_policies)
 
@@ -136,7 +146,7 @@ class Student:
         memory = self.view.init_memory(k_mem)
         slots = jax.vmap(self.view.reset, in_axes=(0, None, None))(
             jax.random.split(k_env, self.cfg.num_envs), plan, memory)
-        k = self.num_policies
+        k = self.num_tasks
         return Carry(params, jax.vmap(self.tx.init)(params), slots, memory, k_run,
                      jnp.zeros((k, self.cfg.window), bool), jnp.zeros(k, jnp.int32),
                      jnp.int32(0), plan)
@@ -195,7 +205,9 @@ class Student:
         done = info.episode_done
         nxt = jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)),
                                                   f, m), fresh, moved)
-        trans = dict(grid=grid, extra=extra, policy=pol, action=action, logp=logp, value=value,
+        task = jax.vmap(self.view.task)(slots)
+        trans = dict(grid=grid, extra=extra, policy=pol, task=task, learn=plan.trainable[task],
+                     action=action, logp=logp, value=value,
                      reward=info.reward, done=info.seg_done, success=info.seg_success,
                      episode_done=done, episode_success=info.episode_success,
                      **self._step_record(moved, term))
@@ -238,9 +250,11 @@ class Student:
                                      (traj["reward"], traj["value"], notdone), reverse=True)
         if cfg.advantage == "gae":
             return {"adv": adv, "target": adv + traj["value"]}
-        # the authors' variant: returns normalised per policy over the batch, A = G_norm - V
-        pol, mask = traj["policy"], jnp.ones_like(ret, bool)
-        mean, std = _per_policy_moments(ret, pol, mask, self.num_policies)
+        # the authors' variant: returns normalised per policy over its learning samples,
+        # A = G_norm - V
+        pol = traj["policy"]
+        mean, std = _per_policy_moments(ret.reshape(-1), pol.reshape(-1),
+                                        traj["learn"].reshape(-1), self.num_policies)
         g = (ret - mean[pol]) / (std[pol] + 1e-8)
         return {"adv": g - traj["value"], "target": g}
 
@@ -255,7 +269,7 @@ class Student:
         # Only the learners' networks run: gather them, evaluate, and let autodiff scatter
         # their gradients back onto the stacked parameters. member[m, b]: sample b is learner
         # m's; every per-learner statistic is a masked sum over the sample axis.
-        member = membership(ids, valid, batch["policy"])
+        member = membership(ids, valid, batch["policy"]) * batch["learn"]
         count = jnp.maximum(member.sum(1), 1.0)
         chosen = jax.tree.map(lambda p: p[ids], params)
         logits, value = apply_members(self.net, chosen, batch["grid"], batch["extra"], member)
@@ -273,10 +287,11 @@ class Student:
 
     def update(self, params, opt_state, traj, last_slots, plan: Plan, key):
         cfg = self.cfg
-        ids, valid, trainable = self._learners(plan.trainable)
+        ids, valid, trainable = self._learners(self.view.trainable(plan))
         size = cfg.rollout_len * cfg.num_envs
         per_sample = {name: traj[name] for name in ("grid", "extra", "policy", "action", "logp",
                                                     "value")}
+        per_sample["learn"] = traj["learn"].astype(jnp.float32)
         per_sample.update(self._targets(params, plan, traj, last_slots))
         flat = {name: x.reshape((size,) + x.shape[2:]) for name, x in per_sample.items()}
 
@@ -303,7 +318,7 @@ class Student:
     # ------------------------------------------------------------------ the chunk
     def train_chunk(self, carry: Carry, plan: Plan, train: bool = True):
         """One chunk of rollouts and updates; `train=False` only acts (evaluation)."""
-        k = self.num_policies
+        k = self.num_tasks
         carry = self.restart_if_replanned(carry, plan)
 
         def one_update(c, _):
@@ -314,24 +329,23 @@ class Student:
                                                 k_upd)
             else:
                 params, opt_state = c.params, c.opt_state
-            pol = traj["policy"].reshape(-1)
+            task = traj["task"].reshape(-1)
             done = traj["done"].reshape(-1)
             succ = traj["success"].reshape(-1)
-            outcomes, head = ring_push(c.outcomes, c.out_head, pol, done, succ, k)
-            trainable_step = plan.trainable[pol]
-            steps = jnp.float32(pol.shape[0])
-            learner = jnp.sum(trainable_step).astype(jnp.float32) if train else 0.0
+            outcomes, head = ring_push(c.outcomes, c.out_head, task, done, succ, k)
+            steps = jnp.float32(task.shape[0])
+            learner = jnp.sum(traj["learn"]).astype(jnp.float32) if train else 0.0
             stats = Stats(
-                segments=jax.ops.segment_sum(done.astype(jnp.float32), pol, k),
-                successes=jax.ops.segment_sum(succ.astype(jnp.float32), pol, k),
-                return_sum=jax.ops.segment_sum(traj["reward"].reshape(-1), pol, k),
+                segments=jax.ops.segment_sum(done.astype(jnp.float32), task, k),
+                successes=jax.ops.segment_sum(succ.astype(jnp.float32), task, k),
+                return_sum=jax.ops.segment_sum(traj["reward"].reshape(-1), task, k),
                 learner_steps=jnp.float32(learner),
                 prefix_steps=(steps - learner) if train else jnp.float32(0),
                 eval_steps=jnp.float32(0) if train else steps,
                 episodes=traj["episode_done"].sum().astype(jnp.float32),
                 episode_successes=traj["episode_success"].sum().astype(jnp.float32))
             c = Carry(params, opt_state, slots, memory, key, outcomes, head,
-                      c.interactions + pol.shape[0], plan)
+                      c.interactions + task.shape[0], plan)
             return c, stats
 
         carry, stats = jax.lax.scan(one_update, carry, None, self.cfg.updates_per_chunk)

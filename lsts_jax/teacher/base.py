@@ -1,8 +1,9 @@
 """The host-side Teacher interface, and the trivial teacher of single-task methods.
 
 A Teacher runs per trial on the host. After every compiled chunk it reads a few numbers (the
-chunk's per-policy statistics and the per-policy window of recent segment outcomes) and writes
-the next plan: numpy arrays of fixed shapes, so the Student never recompiles.
+chunk's per-task statistics and the per-task window of recent segment outcomes; a task is an edge
+of the graph, or a policy of a single-task method) and writes the next plan: numpy arrays of
+fixed shapes, so the Student never recompiles.
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ class HostPlan:
 
 @dataclass
 class ChunkResult:
-    """What one trial's teacher sees after a chunk (numpy, host side)."""
+    """What one trial's teacher sees after a chunk (numpy, host side), per task (K: edges)."""
     segments: np.ndarray        # float[K]
     successes: np.ndarray       # float[K]
     return_sum: np.ndarray      # float[K]
-    window: np.ndarray          # bool[K, W] last W outcomes per policy (ring order)
-    window_count: np.ndarray    # int[K] outcomes recorded per policy, ever
+    window: np.ndarray          # bool[K, W] last W outcomes per task (ring order)
+    window_count: np.ndarray    # int[K] outcomes recorded per task, ever
     episodes: float
     episode_successes: float
     steps: int                  # interactions of this chunk (all kinds)
@@ -53,7 +54,7 @@ def edge_plan(graph, route: list[int], edge: int, reset_mode: str) -> HostPlan:
 
 
 def window_rate(r: ChunkResult, k: int, width: int) -> tuple[float, int]:
-    """(success rate over policy k's last min(count, W) outcomes, that count)."""
+    """(success rate over task k's last min(count, W) outcomes, that count)."""
     n = int(min(r.window_count[k], width))
     return (float(r.window[k, :n].mean()) if n else 0.0), n
 

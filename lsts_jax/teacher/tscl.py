@@ -14,10 +14,15 @@ interesting, the paper's point). Episodes of an edge (q -> p) start at q: in cha
 a fixed route to q (the first q0 -> q path of the graph) with the current, not necessarily good,
 policies of its edges; otherwise from a stored or hand-placed state at q.
 
-One policy per edge (the Student's policy stack), not the paper's single task-conditioned
-network: results say so. The run stops at the budget, or once every edge of some q0 -> F path
-passes the LSTS convergence test (success over its last W segments >= eta); the answer is the
-path with the best product of window success rates.
+The Student is, by default, the paper's: one task-conditioned network for every edge, the
+edge's one-hot in its input (`--tscl-policy shared`; episodes.GraphView); `per_edge` gives each
+edge its own policy instead. The teacher is the same for both: it reads per-edge statistics,
+which the Student keeps per edge either way, and summary.json's settings name the variant
+(`edge_policies`). Training an edge through the shared network moves every edge's behaviour, so
+a learned edge can be forgotten while another trains: the reason TSCL scores |progress|. The run
+stops at the budget, or once every edge of some q0 -> F path passes the LSTS convergence test
+(success over its last W segments >= eta); the answer is the path with the best product of window
+success rates.
 """
 
 from __future__ import annotations
