@@ -4,7 +4,8 @@ Network input. The camera image as float in [0, 1] ([H, W, 3]); with `observatio
 scan as a one-row image [1, W, 5]: depth / the arena's diagonal, then the one-hot class of what
 each ray meets (wall, lava, key, goal). Extra: the held key one-hot (nothing, key 1, key 2),
 which a real robot knows without looking; no pose or heading, so the task stays partially
-observable. No hand-placed starts: `reset_mode` teleport is not available here.
+observable. No hand-placed starts: `reset_mode` teleport is not available here. Domain option
+`frames=k` stacks the last k observations on the channel axis (a feed-forward policy's memory).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import jax.numpy as jnp
 
 from ..domain import Domain, register
 from ..envs.turtlebot import core as T
+from .frames import stack_frames
 
 TURTLEBOT_SPEC = "((achieve key1 or achieve key2) ; achieve goal) ensuring !lava"
 
@@ -32,10 +34,12 @@ def turtlebot_features(obs):
 
 @register("turtlebot")
 def turtlebot(observation: str = "image", height: int = 16, width: int = 32,
-              inventory: bool = True, max_steps: int | None = None) -> Domain:
-    """The arena with its default layout and spec; a 16 x 32 camera unless told otherwise."""
+              inventory: bool = True, max_steps: int | None = None, frames: int = 1) -> Domain:
+    """The arena with its default layout and spec; a 16 x 32 camera unless told otherwise;
+    `frames` > 1: the network sees the last `frames` observations (domains/frames.py)."""
     env, params = T.make(observation, height, width, inventory=inventory, max_steps=max_steps)
-    return Domain("turtlebot", env, params, tuple(env.predicate_names), TURTLEBOT_SPEC,
-                  env.num_actions, turtlebot_features,
-                  notes={"observation": observation, "height": height, "width": width,
-                         "inventory": inventory})
+    domain = Domain("turtlebot", env, params, tuple(env.predicate_names), TURTLEBOT_SPEC,
+                    env.num_actions, turtlebot_features,
+                    notes={"observation": observation, "height": height, "width": width,
+                           "inventory": inventory})
+    return stack_frames(domain, frames)
