@@ -15,6 +15,12 @@ from ..domain import Domain, register
 from ..envs.gridworld import make as make_grid
 from .gridworld import features_for
 
+# Steps per sub-task (the run's --allocated overrides): the authors' code's 500, not the paper's
+# NineRooms 100. Under 100 an untrained policy never reached a first sub-goal (0 of 256 episodes
+# per q0 out-edge), and LSTS saw no success in 6.8e5 interactions; under 500 it succeeds 1-4 %
+# of the time, and LSTS converged its first edge within 1.1e6 (docs/SEARCH_RESCUE.md).
+ALLOCATED = 500
+
 SEARCH_RESCUE_SPEC = ("(any_order(achieve door_open, achieve has_extinguisher, achieve fire_out, "
                       "achieve survivor_saved) ; achieve at_exit) ensuring !lava")
 
@@ -25,4 +31,5 @@ def search_rescue(view_size: int = 0) -> Domain:
     env, params = make_grid("search_rescue", view_size=view_size)
     return Domain("search_rescue", env, params, tuple(env.predicate_names), SEARCH_RESCUE_SPEC,
                   env.num_actions, features_for(params, view_size),
-                  notes={"map": "search_rescue", "view_size": view_size})
+                  notes={"map": "search_rescue", "view_size": view_size,
+                         "allocated": ALLOCATED})
