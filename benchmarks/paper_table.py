@@ -34,6 +34,9 @@ from lsts_jax.config import parse_config
 from lsts_jax.trainer import run
 
 THRESHOLD, T_TEST_AT = 0.95, 1e7
+# the eight methods of the paper's comparison, each a row of its own in both tables
+PAPER_METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
+PLAIN_ROWS = {m: (m, ()) for m in PAPER_METHODS}
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 

@@ -11,14 +11,13 @@ to every run (as `python -m lsts_jax.run` options).
 from __future__ import annotations
 
 try:
-    from benchmarks.paper_table import Table, main
+    from benchmarks.paper_table import PLAIN_ROWS, Table, main
 except ImportError:      # run as a script: benchmarks/ itself is on the path
-    from paper_table import Table, main
+    from paper_table import PLAIN_ROWS, Table, main
 
-METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
 FAILS = (None, None, "0-0.05 at 5e7")
 TABLE1 = Table(
-    name="table1", domain="gridworld", rows={m: (m, ()) for m in METHODS},
+    name="table1", domain="gridworld", rows=PLAIN_ROWS,
     # the paper's Table 1: interactions mean, sd, success; None where it gives none
     paper={"lsts": (2.72e6, 0.31e6, 0.96), "lsts_ct": (2.45e6, 0.25e6, None),
            "dirl_c": (4.06e6, 0.37e6, None), "dirl": (5.47e6, 0.40e6, None),

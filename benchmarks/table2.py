@@ -16,14 +16,13 @@ to every run (as `python -m lsts_jax.run` options).
 from __future__ import annotations
 
 try:
-    from benchmarks.paper_table import Table, main
+    from benchmarks.paper_table import PLAIN_ROWS, Table, main
 except ImportError:      # run as a script: benchmarks/ itself is on the path
-    from paper_table import Table, main
+    from paper_table import PLAIN_ROWS, Table, main
 
-METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
 TABLE2 = Table(
     name="table2", domain="search_rescue",
-    rows={**{m: (m, ()) for m in METHODS}, "lsts_expanded": ("lsts", ("--any-order", "expanded"))},
+    rows={**PLAIN_ROWS, "lsts_expanded": ("lsts", ("--any-order", "expanded"))},
     # the paper's Table 2 (interactions mean, sd, success); the whole-task methods spent 5e7
     paper={"lsts": (8.61e6, 0.12e6, "0.87 +- 0.04"), "lfs": (None, None, "0 +- 0 at 5e7"),
            "gsrs": (None, None, "0.05 +- 0.04 at 5e7"), "qrm": (None, None, "0.05 +- 0.04 at 5e7"),

@@ -53,7 +53,7 @@ def append_jsonl(path: str, records) -> None:
 def _plain(x):
     if isinstance(x, np.generic):
         return x.item()
-    if isinstance(x, np.ndarray) or hasattr(x, "__array__"):   # numpy and jax arrays
+    if hasattr(x, "__array__"):   # numpy and jax arrays
         return np.asarray(x).tolist()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 

@@ -268,7 +268,7 @@ class Run:
                                 "spec": cfg.spec or self.domain.spec,
                                 "any_order": cfg.any_order,
                                 # graph edges trained as sub-tasks; None: the whole task
-                                "sub_tasks": (len(self.compiled.graph.edges)
+                                "sub_tasks": (self.view.num_tasks
                                               if isinstance(self.view, GraphView) else None)},
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),

@@ -22,8 +22,8 @@ from .parser import parse, parse_pred
 from .semantics import holds, quantitative, satisfies
 
 __all__ = [
-    "ANY_ORDER_FORMS", "AbstractGraph", "Achieve", "AnyOrder", "Atom", "CompiledSpec", "Edge", "Either", "Ensuring",
-    "Pred", "RewardMachine", "Seq", "Spec", "SpecError", "SpecSyntaxError",
+    "ANY_ORDER_FORMS", "AbstractGraph", "Achieve", "AnyOrder", "Atom", "CompiledSpec", "Edge",
+    "Either", "Ensuring", "Pred", "RewardMachine", "Seq", "Spec", "SpecError", "SpecSyntaxError",
     "UnknownPredicateError", "achieve", "any_order", "atom", "atoms_of", "compile_graph",
     "compile_reward_machine", "compile_spec", "either", "ensuring", "expand_any_order", "holds",
     "parse", "parse_pred", "pred_text", "quantitative", "satisfies", "seq", "spec_text",
