@@ -5,7 +5,7 @@
 # (../shared/tools/gpu-wheels.sh fetches them; the package's own wheel goes in .whl/pkg). Each
 # argument is one command, run from a copy of benchmarks/ outside the checkout so that
 # `lsts_jax` resolves to the installed wheel. The device returns at most 8 files, so every file
-# the commands write under benchmarks/results/ and every runs/*/*/table1_row.json goes into one
+# the commands write under benchmarks/results/ and every runs/*/*/table_row.json goes into one
 # archive, $OUT/results.tgz, refreshed after each command; each command runs under `timeout`
 # with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps what came before.
 #
@@ -19,7 +19,8 @@ WHEELS=$(ls .whl/gridbench/*.whl .whl/mjx/*.whl .whl/pkg/*.whl 2>/dev/null \
 # shellcheck disable=SC2086
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site $WHEELS || exit 1
-export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1
+# the persistent compilation cache: rows of a table that build the same program compile once
+export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=/tmp/jax-cache
 rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
@@ -32,7 +33,7 @@ for cmd in "$@"; do
     (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
     echo "=== took $(( $(date +%s) - start )) s (status $status)"
     (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
-        \( -path 'benchmarks/results/*' -o -name table1_row.json \) 2>/dev/null \
+        \( -path 'benchmarks/results/*' -o -name table_row.json \) 2>/dev/null \
         | tar -czf "$out/results.tgz" -T -)
 done
 exit $status

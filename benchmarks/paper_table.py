@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
+import shutil
 import time
 from dataclasses import dataclass
 
@@ -34,6 +36,7 @@ from lsts_jax.config import parse_config
 from lsts_jax.trainer import run
 
 THRESHOLD, T_TEST_AT = 0.95, 1e7
+CHECKPOINT_EVERY = 100      # teacher steps between a row's checkpoints (what --reuse resumes)
 # the eight methods of the paper's comparison, each a row of its own in both tables
 PAPER_METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
 PLAIN_ROWS = {m: (m, ()) for m in PAPER_METHODS}
@@ -78,8 +81,16 @@ def main(table: Table, argv=None):
     ap.add_argument("--methods", default=",".join(table.rows), help="rows to run, by name")
     ap.add_argument("--out", default=f"runs/{table.name}")
     ap.add_argument("--reuse", action="store_true",
-                    help="read back rows already run with the same settings under --out")
+                    help="read back rows already run with the same settings under --out, and "
+                         "resume a row cut off mid-run from its checkpoint")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="rows run at once, each in its own process (a GPU runs these small, "
+                         "latency-bound programs side by side)")
+    ap.add_argument("--rows-only", action="store_true",
+                    help="run (or reuse) the rows and write no table (what --jobs runs)")
     args, run_options = ap.parse_known_args(argv)
+    if args.jobs < 1:
+        ap.error(f"--jobs must be a positive integer, got {args.jobs}")
     trials, budget, edge_budget = table.small if args.small else table.full
     trials, budget = args.trials or trials, args.budget or budget
     edge_budget = args.edge_budget or edge_budget
@@ -90,12 +101,15 @@ def main(table: Table, argv=None):
     grid = np.linspace(0, budget, 201)
     key = {"domain": table.domain, "trials": trials, "budget": budget,
            "edge_budget": edge_budget, "run_options": run_options}
+    started = time.perf_counter()
+    pending = [n for n in names if not (args.reuse and _saved_row(args.out, n, key))]
+    if args.jobs > 1 and len(pending) > 1:
+        _run_parallel(table, pending, args, key)
     rows, curves, origin = [], {}, {}
     for name in names:
-        out = os.path.join(args.out, name)
-        saved = _saved_row(os.path.join(out, "table_row.json"), key) if args.reuse else None
+        saved = _saved_row(args.out, name, key) if args.reuse or args.jobs > 1 else None
         if saved is None:
-            saved = _run_row(table, name, out, key, grid)
+            saved = _run_row(table, name, os.path.join(args.out, name), key, grid, args.reuse)
         rows.append(saved["row"])
         curves[name] = np.asarray(saved["curve"])
         origin[name] = saved["provenance"]
@@ -104,6 +118,8 @@ def main(table: Table, argv=None):
               f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f}  "
               f"{r['converged']}/{trials} converged  {r['sub_tasks'] or 'no'} sub-tasks  "
               f"{r['wall_s']:.0f} s", flush=True)
+    if args.rows_only:
+        return
     devices = {runio.device_tag(p["device"]) for p in origin.values()}
     if len(devices) > 1:
         raise SystemExit(f"{table.name}: the rows under {args.out} come from different devices "
@@ -138,7 +154,9 @@ def main(table: Table, argv=None):
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
         "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
-        **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1), "rows": rows,
+        **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1),
+        # this call's wall time: rows run side by side with --jobs, less than their sum
+        "elapsed_s": round(time.perf_counter() - started, 1), "jobs": args.jobs, "rows": rows,
         "time_to_threshold_95": ttt, "first_crossing_95": cross, "t_tests_at": float(grid[at]),
         "t_tests": tests, "curve_grid": grid.tolist(),
         "mean_curves": {n: v.tolist() for n, v in mean.items()}})
@@ -146,17 +164,48 @@ def main(table: Table, argv=None):
     print(f"wrote {base}.json, .md, .png")
 
 
-def _run_row(table, name, out, key, grid):
-    """One row's run: its table entry, per-trial curve on `grid`, provenance; saved in `out`."""
+def _run_parallel(table, names, args, key):
+    """Run rows `names` in `args.jobs` processes at once (`main` with --rows-only, one row
+    each; spawned, so that no process inherits another's JAX state); a row that fails stops
+    the table with its name."""
+    argv = ["--trials", str(key["trials"]), "--budget", repr(key["budget"]),
+            "--edge-budget", repr(key["edge_budget"]), "--out", args.out, "--reuse",
+            "--rows-only", *key["run_options"]]
+    # every process would take 75 % of the GPU's memory up front
+    os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
+    spawn = multiprocessing.get_context("spawn")
+    waiting, running, failed = list(names), {}, []
+    while waiting or running:
+        while waiting and len(running) < args.jobs:
+            name = waiting.pop(0)
+            running[name] = spawn.Process(target=main, args=(table, argv + ["--methods", name]))
+            running[name].start()
+        time.sleep(0.5)
+        for name, proc in list(running.items()):
+            if not proc.is_alive():
+                del running[name]
+                if proc.exitcode:
+                    failed.append(name)
+    if failed:
+        raise SystemExit(f"rows {', '.join(failed)} failed (their output is above)")
+
+
+def _run_row(table, name, out, key, grid, resume=False):
+    """One row's run: its table entry, per-trial curve on `grid`, provenance; saved in `out`.
+    The run checkpoints every CHECKPOINT_EVERY teacher steps; with `resume`, a run cut off
+    with the same configuration goes on from its checkpoint (its wall time adds up)."""
     method, options = table.rows[name]
     cfg, _ = parse_config(["--domain", table.domain, "--method", method, "--trials",
                            str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
-                           "--out", out, "--progress", "false", "--checkpoint-every", "0",
-                           "--eval-every", "10", "--edge-budget", str(key["edge_budget"]),
+                           "--out", out, "--progress", "false",
+                           "--checkpoint-every", str(CHECKPOINT_EVERY),
+                           "--eval-every", "10", "--eval-growth", "1.05",
+                           "--edge-budget", str(key["edge_budget"]),
                            *options, *key["run_options"]])
-    t0 = time.perf_counter()
-    s = run(cfg)
-    wall = time.perf_counter() - t0
+    ckpt = os.path.join(out, "checkpoints")
+    s = run(cfg, resume=out if resume and _same_run(out, cfg) else None)
+    shutil.rmtree(ckpt, ignore_errors=True)        # table_row.json now holds the row
+    wall = s["wall_s"]
     inter = np.array([t["interactions"] for t in s["trials"]], float)
     final = np.array([t["final_success"] for t in s["trials"]])
     stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
@@ -172,13 +221,25 @@ def _run_row(table, name, out, key, grid):
     return saved
 
 
-def _saved_row(path, key):
-    """The saved row at `path` if it was made with `key`'s settings, else None."""
+def _saved_row(out, name, key):
+    """Row `name`'s saved file under `out` if it was made with `key`'s settings, else None."""
+    path = os.path.join(out, name, "table_row.json")
     if not os.path.exists(path):
         return None
     with open(path) as f:
         saved = json.load(f)
     return saved if saved.get("key") == key else None
+
+
+def _same_run(out, cfg) -> bool:
+    """Whether `out` holds a checkpoint of a run with exactly `cfg`."""
+    try:
+        with open(os.path.join(out, "config.json")) as f:
+            plain = json.loads(json.dumps(cfg.to_dict(), default=runio._plain))
+            return (json.load(f)["config"] == plain
+                    and os.path.exists(os.path.join(out, "checkpoints", "last.pkl")))
+    except (OSError, ValueError, KeyError):
+        return False
 
 
 def _markdown(table, rows, cross, ttt, tests, at, figure):

@@ -62,6 +62,8 @@ class RunConfig:
     sampler: str = "epsilon"          # epsilon-greedy | thompson
     eval_episodes: int = 200          # final evaluation of the chained policies from S0
     eval_every: int = 0               # teacher steps between whole-task curve points (0: off)
+    eval_growth: float = 1.0          # > 1: curve points at steps growing by this factor (never
+                                      # closer than eval_every): dense early, sparse late
     curve_episodes: int = 50          # episodes per curve point (counted apart, as evaluation)
     # baselines (BASELINES.md)
     potential: str = "distance"       # GSRS: distance (Camacho et al.) | value (VI ablation)
@@ -144,6 +146,8 @@ class RunConfig:
         for name in ("alpha", "epsilon", "eta", "gamma", "gae_lambda", "gamma_rs"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 bad(name, getattr(self, name), "must lie in [0, 1]")
+        if self.eval_growth < 1.0:
+            bad("eval_growth", self.eval_growth, "must be at least 1 (1: a fixed spacing)")
         if (self.num_envs * self.rollout_len) % self.minibatches:
             bad("minibatches", self.minibatches, "must divide num_envs * rollout_len")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):

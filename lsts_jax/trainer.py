@@ -14,6 +14,7 @@ as an uninterrupted run.
 from __future__ import annotations
 
 import json
+import math
 import os
 import pickle
 import sys
@@ -35,6 +36,32 @@ from .student.ppo import Student
 from .teacher.base import ChunkResult, HostPlan, window_rate
 
 
+class CurveSchedule:
+    """The teacher steps with a whole-task curve point: every `every` steps, or with `growth`
+    g > 1 at p_{n+1} = max(p_n + every, ceil(g * p_n)) from p_0 = every. A geometric schedule
+    keeps the early curve (where converging methods finish) dense and evaluates a method that
+    runs to a 5e7 budget about a hundred times instead of thousands. A function of the step
+    alone, so a resumed run evaluates where an uninterrupted one would."""
+
+    def __init__(self, every: int, growth: float = 1.0):
+        self.every, self.growth = every, growth
+
+    def __contains__(self, step: int) -> bool:
+        if not self.every or step < self.every:
+            return False
+        if self.growth == 1.0:
+            return step % self.every == 0
+        p = self.every
+        while p < step:
+            p = max(p + self.every, math.ceil(self.growth * p))
+        return p == step
+
+
+def _same_plans(a: Plan, b: Plan | None) -> bool:
+    return b is not None and all(np.array_equal(x, y) for x, y in
+                                 zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
 def _stack(plans: list[HostPlan]) -> Plan:
     return Plan(np.stack([p.edge_probs for p in plans]),
                 np.stack([p.trainable for p in plans]),
@@ -44,6 +71,7 @@ def _stack(plans: list[HostPlan]) -> Plan:
 class Run:
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
+        self.started, self.wall_before = time.perf_counter(), 0.0
         self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
         if "cpu_warning" in self.domain.notes and jax.default_backend() == "cpu":
             print(self.domain.notes["cpu_warning"], file=sys.stderr)
@@ -64,6 +92,7 @@ class Run:
         self.teachers = [method.make_teacher(self.view, self.compiled, cfg, s)
                          for s in self.trial_seeds]
         keys = jnp.stack([jax.random.PRNGKey(s) for s in self.trial_seeds])
+        self._checked = None                   # the last plans that passed check_plans
         self.live = list(range(cfg.trials))   # trials in the running batch, in order
         self.parked = None                     # the full carry once the batch is compacted
         self.sharding = self._sharding(cfg.trials)
@@ -73,6 +102,7 @@ class Run:
         self.curves: list[dict] = []
         self.eval_curve: list[dict] = []       # whole-task success from S0 every eval_every
         self._eval_chunk = None
+        self._eval_steps = CurveSchedule(cfg.eval_every, cfg.eval_growth)
         self.out = cfg.out_dir
 
     def _sharding(self, num_trials: int):
@@ -83,7 +113,9 @@ class Run:
         trial axis and placed like the carry."""
         trials = self.live if trials is None else trials
         plans = _stack([getattr(self.teachers[i], which)() for i in trials])
-        self.student.check_plans(plans)
+        if not _same_plans(plans, self._checked):    # teachers replan rarely: check new plans
+            self.student.check_plans(plans)            # (eager JAX: a few ms a step on a GPU)
+            self._checked = plans
         return place(jax.tree.map(jnp.asarray, plans), self._sharding(len(trials)))
 
     def full_carry(self):
@@ -115,8 +147,13 @@ class Run:
     def _ckpt_path(self):
         return os.path.join(self.out, "checkpoints", "last.pkl")
 
+    def elapsed(self) -> float:
+        """Wall seconds of this run so far, compiles included, over every resumed part."""
+        return self.wall_before + time.perf_counter() - self.started
+
     def save_checkpoint(self):
-        state = {"step": self.step, "carry": jax.device_get(self.full_carry()),
+        state = {"step": self.step, "wall_s": self.elapsed(),
+                 "carry": jax.device_get(self.full_carry()),
                  "live": self.live,
                  "teachers": [t.state_dict() for t in self.teachers], "curves": self.curves,
                  "eval_curve": self.eval_curve,
@@ -132,6 +169,7 @@ class Run:
         except (OSError, pickle.UnpicklingError, EOFError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]
+        self.wall_before = state.get("wall_s", 0.0)
         self.eval_curve = state["eval_curve"]
         self._running(state["carry"], state["live"])
         for t, s in zip(self.teachers, state["teachers"]):
@@ -184,11 +222,8 @@ class Run:
             if cfg.progress:
                 self._progress(time.time() - t0)
             self._compact()
-            if cfg.eval_every and self.step % cfg.eval_every == 0:
-                success = self.evaluate(cfg.curve_episodes)[0]
-                self.eval_curve.append({"step": self.step, "success": success.tolist(),
-                                        "interactions": [t.interactions
-                                                         for t in self.teachers]})
+            if self.step in self._eval_steps:
+                self._curve_point()
             if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                 self.save_checkpoint()
         if cfg.progress:
@@ -206,20 +241,35 @@ class Run:
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, episodes: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Whole-task success from S0 of each trial's answer, over >= `episodes` (default
-        eval_episodes) episodes, on a copy of the carry (training goes on unchanged),
-        sampling actions as in training (argmax policies can loop forever on a no-op in these
-        deterministic grids; the HER Student acts without exploration noise). Returns per
-        trial (success rate, evaluation interactions, and per task (edge) the success rate of
-        its segments: float[T, num_tasks], NaN where it never acted)."""
+        eval_episodes) episodes, sampling actions as in training (argmax policies can loop
+        forever on a no-op in these deterministic grids; the HER Student acts without
+        exploration noise). Returns per trial (success rate, evaluation interactions, and per
+        task (edge) the success rate of its segments: float[T, num_tasks], NaN where it never
+        acted)."""
         everyone = range(self.cfg.trials)
-        plan = self._plans("eval_plan", everyone)   # a new plan restarts episodes from S0
         carry = place(jax.tree.map(jnp.asarray, self.full_carry()),
                       self._sharding(self.cfg.trials))
+        return self._evaluate(carry, everyone, episodes or self.cfg.eval_episodes)
+
+    def _curve_point(self):
+        """One point of the whole-task success curve. Only the running batch is evaluated, on
+        its device carry (no host round trip): a parked trial is done, its policies frozen,
+        so it keeps its last point."""
+        last = self.eval_curve[-1]["success"] if self.eval_curve else [0.0] * self.cfg.trials
+        success = np.array(last)
+        success[self.live] = self._evaluate(self.carry, self.live, self.cfg.curve_episodes)[0]
+        self.eval_curve.append({"step": self.step, "success": success.tolist(),
+                                "interactions": [t.interactions for t in self.teachers]})
+
+    def _evaluate(self, carry, trials, episodes: int):
+        """`evaluate` of `trials` on their `carry` (not donated: training goes on from it
+        unchanged)."""
+        plan = self._plans("eval_plan", trials)   # a new plan restarts episodes from S0
         if self._eval_chunk is None:
             self._eval_chunk = self.student.compiled_chunk(train=False)
-        chunk, episodes = self._eval_chunk, episodes or self.cfg.eval_episodes
-        eps, wins, steps = (np.zeros(self.cfg.trials) for _ in range(3))
-        segments, seg_wins = (np.zeros((self.cfg.trials, self.view.num_tasks))
+        chunk = self._eval_chunk
+        eps, wins, steps = (np.zeros(len(trials)) for _ in range(3))
+        segments, seg_wins = (np.zeros((len(trials), self.view.num_tasks))
                               for _ in range(2))
         while eps.min() < episodes:
             carry, s = chunk(carry, plan)
@@ -273,7 +323,8 @@ class Run:
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
                    "final_success_mean": float(fs.mean()), "final_success_sd": float(fs.std()),
-                   "eval_interactions_mean": float(eval_steps.mean())}
+                   "eval_interactions_mean": float(eval_steps.mean()),
+                   "wall_s": round(self.elapsed(), 1)}
         runio.write_json(os.path.join(self.out, "summary.json"), summary)
         self._write_curves()
         self._plots(summary)

@@ -1,11 +1,14 @@
 """benchmarks/paper_table.py: a tiny table end to end, and gathering rows with --reuse."""
 
 import json
+import os
 
 import pytest
 
 from benchmarks import paper_table
 from benchmarks.paper_table import Table
+from lsts_jax import runio
+from lsts_jax.trainer import Run
 
 TINY = Table(name="tiny", domain="gridworld",
              rows={"lfs": ("lfs", ()), "lfs_h50": ("lfs", ("--horizon", "50"))},
@@ -23,9 +26,9 @@ def built(tmp_path_factory):
     patch.setattr(paper_table, "RESULTS", str(root / "results"))
     calls, real = [], paper_table.run
 
-    def counting(cfg):
+    def counting(cfg, resume=None):
         calls.append(cfg.method)
-        return real(cfg)
+        return real(cfg, resume)
     patch.setattr(paper_table, "run", counting)
     paper_table.main(TINY, ["--out", str(root / "runs"), *ARGS])
     yield root, calls
@@ -54,11 +57,52 @@ def test_reuse_reads_rows_back_only_for_the_same_settings(built):
     before = len(calls)
     paper_table.main(TINY, ["--out", str(root / "runs"), "--reuse", *ARGS])
     assert len(calls) == before                       # nothing ran again
-    path = root / "runs" / "lfs" / "table_row.json"
-    key = json.loads(path.read_text())["key"]
-    assert paper_table._saved_row(str(path), key) is not None
-    assert paper_table._saved_row(str(path), {**key, "budget": 2048.0}) is None
-    assert paper_table._saved_row(str(root / "runs" / "absent.json"), key) is None
+    runs = str(root / "runs")
+    key = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())["key"]
+    assert paper_table._saved_row(runs, "lfs", key) is not None
+    assert paper_table._saved_row(runs, "lfs", {**key, "budget": 2048.0}) is None
+    assert paper_table._saved_row(runs, "absent", key) is None
+
+
+def test_a_cut_off_row_resumes_and_ends_as_if_uninterrupted(built, tmp_path, monkeypatch):
+    """A row killed mid-run (a GPU call's time limit) goes on from its checkpoint under
+    --reuse, and its trials end exactly as the row run in one go; its wall times add up."""
+    root, _ = built
+    monkeypatch.setattr(paper_table, "CHECKPOINT_EVERY", 4)
+    real = paper_table.run
+
+    def cut_off(cfg, resume=None):
+        r = Run(cfg)
+        runio.write_json(os.path.join(cfg.out, "config.json"), {"config": cfg.to_dict()})
+        r.train(stop_after=10)                 # checkpointed at step 8, then "killed"
+        raise KeyboardInterrupt
+    monkeypatch.setattr(paper_table, "run", cut_off)
+    out = tmp_path / "runs"
+    with pytest.raises(KeyboardInterrupt):
+        paper_table.main(TINY, ["--out", str(out), "--methods", "lfs", *ARGS])
+    assert (out / "lfs" / "checkpoints" / "last.pkl").exists()
+    resumed = []
+    monkeypatch.setattr(paper_table, "run", lambda cfg, resume=None: resumed.append(resume)
+                        or real(cfg, resume))
+    paper_table.main(TINY, ["--out", str(out), "--methods", "lfs", "--reuse", *ARGS])
+    assert resumed == [str(out / "lfs")]
+    assert not (out / "lfs" / "checkpoints").exists()       # the row file holds it now
+    got = json.loads((out / "lfs" / "table_row.json").read_text())
+    want = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())
+    assert got["curve"] == want["curve"]
+    for k in ("interactions_mean", "final_success_mean", "converged"):
+        assert got["row"][k] == want["row"][k]
+
+
+def test_jobs_run_rows_in_processes_of_their_own(built, tmp_path):
+    """--jobs 2: both rows at once, each in a spawned process; the table gathers them and
+    they equal the rows run one after the other."""
+    root, _ = built
+    paper_table.main(TINY, ["--out", str(tmp_path), "--jobs", "2", "--rows-only", *ARGS])
+    for name in TINY.rows:
+        got = json.loads((tmp_path / name / "table_row.json").read_text())
+        want = json.loads((root / "runs" / name / "table_row.json").read_text())
+        assert got["curve"] == want["curve"] and got["row"]["trials"] == want["row"]["trials"]
 
 
 def test_rows_from_different_devices_are_refused(built, tmp_path):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lsts_jax.config import ConfigError, parse_config
-from lsts_jax.trainer import Run
+from lsts_jax.trainer import CurveSchedule, Run
 
 SMALL = ["--domain", "gridworld", "--map", "key_corridor", "--trials", "2", "--seed", "0",
          "--num-envs", "8", "--rollout-len", "64", "--minibatches", "2", "--lr", "1e-3",
@@ -76,10 +76,17 @@ def test_compaction_parks_finished_trials(tmp_path):
     r.teachers[1].done = True
     r._compact()
     assert r.live == [0, 1, 2]            # 2 of 3 still learning: more than half, no change
+    r._curve_point()
+    before = jax.device_get(r.carry)
     r.teachers[2].done = True
     r._compact()
     assert r.live == [0] and r.parked is not None
     parked = r.full_carry()
+    r._curve_point()                      # evaluates the running batch only, on its carry
+    first, second = (np.array(c["success"]) for c in r.eval_curve)
+    np.testing.assert_array_equal(second[1:], first[1:])    # parked: their last point
+    for a, b in zip(jax.tree.leaves(before), jax.tree.leaves(parked)):
+        np.testing.assert_array_equal(a, b)                 # evaluation left training alone
     r.train()
     full = r.full_carry()
     assert all(x.shape[0] == 3 for x in jax.tree.leaves(full))
@@ -94,6 +101,14 @@ def test_compaction_parks_finished_trials(tmp_path):
     s = r.write_outputs()
     assert s["trials"][0]["converged"] and s["trials"][0]["final_success"] >= 0.9
     assert len(s["trials"]) == 3
+
+
+def test_curve_schedule():
+    fixed, geometric = CurveSchedule(10), CurveSchedule(10, 1.5)
+    assert [s for s in range(1, 60) if s in fixed] == [10, 20, 30, 40, 50]
+    # p -> max(p + 10, ceil(1.5 p)): 10, 20, 30, 45, 68, 102, ...
+    assert [s for s in range(1, 110) if s in geometric] == [10, 20, 30, 45, 68, 102]
+    assert 5 not in CurveSchedule(0)
 
 
 def test_lfs_runs(tmp_path):

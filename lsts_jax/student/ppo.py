@@ -363,8 +363,10 @@ class Student:
         return self._init_trials(keys, plans)
 
     def compiled_chunk(self, train: bool = True):
-        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train)."""
-        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)), donate_argnums=0)
+        """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train). A
+        training chunk donates its carry; an evaluation chunk leaves it to training."""
+        return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)),
+                       donate_argnums=0 if train else ())
 
 
 def _first_true(mask, size):
