@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-panda-env clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env clean
 
 install: $(STAMP)
 
@@ -53,6 +53,11 @@ table2-small: $(STAMP)
 
 bench-turtlebot-env: $(STAMP)
 	$(PY) -m benchmarks.bench_turtlebot_env
+
+# LSTS, LSTS^ct, DiRL^c, LFS on the TurtleBot arena (GPU scale; BENCH_ARGS=--small on a CPU);
+# benchmarks/results/bench_turtlebot_<device>[_small].{json,md,png}
+bench-turtlebot: $(STAMP)
+	$(PY) benchmarks/bench_turtlebot.py $(BENCH_ARGS)
 
 # MJX Panda push vs brax's pusher; needs the mjx extra, installed here on top of EXTRAS.
 bench-panda-env: $(STAMP)

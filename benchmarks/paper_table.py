@@ -52,6 +52,7 @@ class Table:
     small: tuple              # (trials, budget, edge budget) of --small
     full: tuple               # the same at full scale
     title: str
+    paper_note: str = ""      # what the paper reports beyond its table (a figure's reading)
 
 
 def curve_on_grid(npz, grid, final_success, converged_at):
@@ -250,11 +251,12 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
              "paper success | crosses 95 % at |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         p_int, p_sd, p_succ = r["paper"] or (None, None, None)
+        reported = (sci(p_int, p_sd) if p_int else "did not converge") if r["paper"] else "-"
         c = cross[r["method"]]
         lines.append(f"| {r['method']} | {sci(r['interactions_mean'], r['interactions_sd'])} | "
                      f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f} | "
                      f"{r['converged']}/{r['trials']} | {r['sub_tasks'] or 'whole task'} | "
-                     f"{sci(p_int, p_sd) if p_int else 'did not converge'} | "
+                     f"{reported} | "
                      f"{p_succ if p_succ is not None else '-'} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
     lines += ["", "Time to threshold (95 % whole-task success, mean curves): "
@@ -263,6 +265,8 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
               "| row | t | p |", "|---|---:|---:|"]
     lines += [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
     lines += ["", f"Curves: {os.path.basename(figure)}", ""]
+    if table.paper_note:
+        lines += [f"The paper: {table.paper_note}", ""]
     return "\n".join(lines)
 
 

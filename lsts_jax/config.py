@@ -50,7 +50,8 @@ class RunConfig:
     reset_mode: str = "chain"         # chain (paper) | reached (DiRL) | teleport (authors' code)
     allocated: int = 0                # steps per sub-task; 0: the domain's (100, the paper's;
                                       # Panda: 50 control steps)
-    horizon: int = 500                # whole-task horizon for single-task methods
+    horizon: int = 0                  # whole-task horizon of single-task methods; 0: the
+                                      # larger of 500 and depth x allocated (methods.py)
     # teacher (defaults: the authors' code where the paper is silent)
     alpha: float = 0.1
     epsilon: float = 0.5
@@ -133,11 +134,11 @@ class RunConfig:
             if getattr(self, name) not in options:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
-                     "minibatches", "horizon", "window", "eval_episodes",
+                     "minibatches", "window", "eval_episodes",
                      "eval_segments", "curve_episodes"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
-        for name in ("eval_every", "checkpoint_every", "allocated"):
+        for name in ("eval_every", "checkpoint_every", "allocated", "horizon"):
             if getattr(self, name) < 0:
                 bad(name, getattr(self, name), "must be 0 or a positive integer")
         for name in ("budget", "edge_budget", "kappa"):

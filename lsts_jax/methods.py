@@ -38,10 +38,20 @@ def edge_eta(cfg, graph) -> float:
     return cfg.eta ** (1.0 / graph.depth) if cfg.eta_per_path else cfg.eta
 
 
+def _allocated(domain, cfg) -> int:
+    return cfg.allocated or domain.notes.get("allocated", 100)
+
+
+def whole_task_horizon(domain, compiled, cfg) -> int:
+    """`--horizon`, or the larger of 500 and depth x allocated: a whole-task method never gets
+    fewer steps than a graph method's chain of sub-tasks may take (search and rescue: 5 x 500)."""
+    return cfg.horizon or max(500, compiled.graph.depth * _allocated(domain, cfg))
+
+
 def _graph_view(domain, compiled, cfg, edge_policies="per_edge"):
     """Sub-task episodes with `--edge-reward` (any graph method; DiRL's is dense) and, as LSTS
     and DiRL train and freeze edges one by one, one policy per edge unless told otherwise."""
-    allocated = cfg.allocated or domain.notes.get("allocated", 100)
+    allocated = _allocated(domain, cfg)
     return GraphView(domain, compiled, allocated=allocated, reset_mode=cfg.reset_mode,
                      edge_policies=edge_policies, edge_reward=cfg.edge_reward, gamma=cfg.gamma)
 
@@ -69,7 +79,8 @@ def _machine_view(machine_in_obs, shaped=False, policy_per_state=False):
     def make(domain, compiled, cfg):
         rm = compiled.reward_machine
         shaping = potential(rm, cfg.potential, cfg.kappa, cfg.gamma_rs) if shaped else None
-        return MachineView(domain, compiled, horizon=cfg.horizon, machine_in_obs=machine_in_obs,
+        return MachineView(domain, compiled, horizon=whole_task_horizon(domain, compiled, cfg),
+                           machine_in_obs=machine_in_obs,
                            policy_per_state=policy_per_state, shaping=shaping, gamma=cfg.gamma)
     return make
 

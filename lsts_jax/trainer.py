@@ -305,6 +305,7 @@ class Run:
                    "settings": {"domain_options": cfg.domain_kwargs(),
                                 "reset_mode": cfg.reset_mode,
                                 "allocated": getattr(self.view, "allocated", None),
+                                "horizon": getattr(self.view, "horizon", None),
                                 "edge_policies": getattr(self.view, "edge_policies", None),
                                 "edge_reward": getattr(self.view, "edge_reward", None),
                                 "student": cfg.learner,

@@ -14,6 +14,7 @@ from lsts_jax.student.ppo import PPOConfig
 from lsts_jax.student.qrm import QRMStudent
 
 from lsts_jax.config import parse_config
+from lsts_jax.domain import make_domain
 from lsts_jax.shaping import distance_potential, value_potential
 from lsts_jax.spec import compile_spec
 from lsts_jax.teacher.base import ChunkResult
@@ -184,3 +185,15 @@ def test_method_runs_end_to_end(method, options, policies, reward, tmp_path):
     if policies:
         assert all(set(t["eval_policy_success"]) <= {"0->1", "1->2", "2->3"}
                    and "0->1" in t["eval_policy_success"] for t in s["trials"])
+
+
+@pytest.mark.parametrize("domain, options, want", [
+    ("gridworld", [], 500), ("search_rescue", [], 2500),
+    ("search_rescue", ["--horizon", "50"], 50)])
+def test_whole_task_horizon_covers_a_chain_of_sub_tasks(domain, options, want):
+    """Whole-task methods get at least depth x allocated steps (search and rescue: 5 x 500)."""
+    from lsts_jax.methods import whole_task_horizon
+
+    cfg, _ = parse_config(["--domain", domain, "--method", "lfs", *options])
+    d = make_domain(domain)
+    assert whole_task_horizon(d, compile_spec(d.spec, d.predicates), cfg) == want
