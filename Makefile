@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda clean
 
 install: $(STAMP)
 
@@ -63,6 +63,11 @@ bench-turtlebot: $(STAMP)
 bench-panda-env: $(STAMP)
 	$(PY) -m pip install -q -e '.[$(EXTRAS),mjx]'
 	$(PY) -m benchmarks.bench_panda_env
+
+# LSTS, DiRL^c, LFS with the HER Student on Panda push, 5 trials (GPU; BENCH_ARGS=--small: smoke)
+bench-panda: $(STAMP)
+	$(PY) -m pip install -q -e '.[$(EXTRAS),mjx]'
+	$(PY) benchmarks/bench_panda.py $(BENCH_ARGS)
 
 clean:
 	rm -rf .venv build dist *.egg-info

@@ -7,7 +7,7 @@ steps; then a table of interactions to a converged policy set (mean +- sd; rows 
 converge report the budget they spent), final whole-task success (mean +- sd) and the number of
 sub-tasks (graph edges), with the paper's numbers beside ours; a learning-curve figure
 (whole-task success from S0 against training interactions, mean and a one-sd band over trials);
-time-to-threshold at 95 % success (LSTS against the best baseline, LSTS^ct against LSTS) and
+time-to-threshold at the table's success threshold, 95 % by default (LSTS against the best baseline, LSTS^ct against LSTS) and
 unpaired t-tests (scipy, Welch) of success at 1e7 interactions (or at the budget, if smaller)
 between LSTS and each other row.
 
@@ -35,7 +35,7 @@ from lsts_jax import runio
 from lsts_jax.config import parse_config
 from lsts_jax.trainer import run
 
-THRESHOLD, T_TEST_AT = 0.95, 1e7
+T_TEST_AT = 1e7
 CHECKPOINT_EVERY = 100      # teacher steps between a row's checkpoints (what --reuse resumes)
 # the eight methods of the paper's comparison, each a row of its own in both tables
 PAPER_METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
@@ -53,6 +53,7 @@ class Table:
     full: tuple               # the same at full scale
     title: str
     paper_note: str = ""      # what the paper reports beyond its table (a figure's reading)
+    threshold: float = 0.95   # the whole-task success of time-to-threshold
 
 
 def curve_on_grid(npz, grid, final_success, converged_at):
@@ -67,8 +68,8 @@ def curve_on_grid(npz, grid, final_success, converged_at):
     return out
 
 
-def first_crossing(grid, mean_curve):
-    hit = np.flatnonzero(mean_curve >= THRESHOLD)
+def first_crossing(grid, mean_curve, threshold):
+    hit = np.flatnonzero(mean_curve >= threshold)
     return float(grid[hit[0]]) if len(hit) else None
 
 
@@ -128,7 +129,7 @@ def main(table: Table, argv=None):
     provenance = next(iter(origin.values()))
 
     mean = {n: c.mean(0) for n, c in curves.items()}
-    cross = {n: first_crossing(grid, mean[n]) for n in names}
+    cross = {n: first_crossing(grid, mean[n], table.threshold) for n in names}
     baselines = [n for n in names if table.rows[n][0] not in ("lsts", "lsts_ct")]
     reached = [n for n in baselines if cross[n] is not None]
     best = min(reached, key=lambda n: cross[n]) if reached else None
@@ -150,7 +151,7 @@ def main(table: Table, argv=None):
     os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
-    _plot(grid, curves, figure, table.title)
+    _plot(grid, curves, figure, table.title, table.threshold)
     md = _markdown(table, rows, cross, ttt, tests, grid[at], figure)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
@@ -158,7 +159,8 @@ def main(table: Table, argv=None):
         **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1),
         # this call's wall time: rows run side by side with --jobs, less than their sum
         "elapsed_s": round(time.perf_counter() - started, 1), "jobs": args.jobs, "rows": rows,
-        "time_to_threshold_95": ttt, "first_crossing_95": cross, "t_tests_at": float(grid[at]),
+        "threshold": table.threshold, "time_to_threshold": ttt, "first_crossing": cross,
+        "t_tests_at": float(grid[at]),
         "t_tests": tests, "curve_grid": grid.tolist(),
         "mean_curves": {n: v.tolist() for n, v in mean.items()}})
     print(md)
@@ -248,7 +250,7 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
         return f"({m / 1e6:.2f} +- {sd / 1e6:.2f})e6"
 
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
-             "paper success | crosses 95 % at |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             f"paper success | crosses {table.threshold:.0%} at |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         p_int, p_sd, p_succ = r["paper"] or (None, None, None)
         reported = (sci(p_int, p_sd) if p_int else "did not converge") if r["paper"] else "-"
@@ -259,7 +261,7 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
                      f"{reported} | "
                      f"{p_succ if p_succ is not None else '-'} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
-    lines += ["", "Time to threshold (95 % whole-task success, mean curves): "
+    lines += ["", f"Time to threshold ({table.threshold:.0%} whole-task success, mean curves): "
               + (", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or "not reached"),
               "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", "",
               "| row | t | p |", "|---|---:|---:|"]
@@ -270,7 +272,7 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
     return "\n".join(lines)
 
 
-def _plot(grid, curves, path, title):
+def _plot(grid, curves, path, title, threshold):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -281,7 +283,7 @@ def _plot(grid, curves, path, title):
         mu, sd = c.mean(0), c.std(0)
         ax.plot(grid, mu, label=n)
         ax.fill_between(grid, np.clip(mu - sd, 0, 1), np.clip(mu + sd, 0, 1), alpha=0.15)
-    ax.axhline(THRESHOLD, ls=":", color="0.5")
+    ax.axhline(threshold, ls=":", color="0.5")
     ax.set_xscale("log")      # converging methods finish two orders of magnitude before the budget
     ax.set_xlim(grid[1], grid[-1])
     ax.set_xlabel("training interactions (log scale)")
