@@ -8,6 +8,8 @@
 # the commands write under benchmarks/results/ and every runs/*/*/table_row.json goes into one
 # archive, $OUT/results.tgz, refreshed after each command; each command runs under `timeout`
 # with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps what came before.
+# Checkpoints of table rows still running go to $OUT/checkpoints.tgz; put both archives in
+# .resume/ (ignored; name it in carry) and the next call's `--reuse` picks the rows up there.
 #
 #   bash benchmarks/gpu_run.sh "python3 -m benchmarks.bench_student --gpu" \
 #                              "python3 -m benchmarks.bench_lsts"
@@ -22,6 +24,8 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 # the persistent compilation cache: rows of a table that build the same program compile once
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=/tmp/jax-cache
 rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
+# an earlier call's archives carried back in .resume/: finished rows, checkpoints of cut-off ones
+for t in .resume/*.tgz; do [ -f "$t" ] && tar -xzf "$t" -C /tmp/b; done
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
 status=0
@@ -35,5 +39,10 @@ for cmd in "$@"; do
     (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
         \( -path 'benchmarks/results/*' -o -name table_row.json \) 2>/dev/null \
         | tar -czf "$out/results.tgz" -T -)
+    # what --reuse needs to resume a row cut off mid-run (a later call carries it in .resume/)
+    (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
+        | sed 's#/checkpoints/last.pkl$##' | while read -r d; do
+            echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
+        | tar -czf "$out/checkpoints.tgz" -T -)
 done
 exit $status
