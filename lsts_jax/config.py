@@ -24,7 +24,9 @@ HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on
                        "dense (DiRL's: shaping toward the reach predicate and a sticky safety "
                        "penalty; needs a domain with quantitative predicate values)",
         "tscl_policy": "TSCL's Student: shared (one network for every edge, the edge's one-hot "
-                       "in its input: the paper's) or per_edge (one policy per edge)"}
+                       "in its input: the paper's) or per_edge (one policy per edge)",
+        "recurrent": "GRU units after each torso of the PPO Student's networks, for partially "
+                     "observable domains (0: feed-forward); minibatches then split the envs"}
 """What an option does, for `--help`, where its name and default do not say it."""
 
 
@@ -97,6 +99,7 @@ class RunConfig:
     torso: str = _PPO.torso
     hidden: tuple = field(default=_PPO.hidden)
     shared_torso: bool = _PPO.shared_torso   # one torso under actor and critic
+    recurrent: int = _PPO.recurrent          # GRU size (0: feed-forward; student/networks.py)
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
     shard: bool = True                # shard the trial axis over all devices when >1
@@ -120,6 +123,12 @@ class RunConfig:
         if self.learner == "her" and self.edge_reward == "dense":
             bad("edge_reward", self.edge_reward,
                 "the HER student learns from its own sparse reward: use --student ppo")
+        if self.recurrent and self.learner == "her":
+            bad("recurrent", self.recurrent, "the HER student has no recurrent policy: use "
+                "--student ppo or --recurrent 0")
+        if self.recurrent and self.method == "qrm":
+            bad("recurrent", self.recurrent, "QRM relabels single steps for every head, which "
+                "a recurrent policy's memory does not allow: use --recurrent 0")
         choices = {"student": ("auto", "ppo", "her"), "her_algo": ("ddpg", "sac"),
                    "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
@@ -135,7 +144,7 @@ class RunConfig:
                      "eval_segments", "curve_episodes"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
-        for name in ("eval_every", "checkpoint_every", "allocated"):
+        for name in ("eval_every", "checkpoint_every", "allocated", "recurrent"):
             if getattr(self, name) < 0:
                 bad(name, getattr(self, name), "must be 0 or a positive integer")
         for name in ("budget", "edge_budget", "kappa"):
@@ -146,6 +155,9 @@ class RunConfig:
                 bad(name, getattr(self, name), "must lie in [0, 1]")
         if (self.num_envs * self.rollout_len) % self.minibatches:
             bad("minibatches", self.minibatches, "must divide num_envs * rollout_len")
+        if self.recurrent and self.num_envs % self.minibatches:
+            bad("minibatches", self.minibatches, "must divide num_envs with --recurrent (a "
+                "minibatch holds whole env sequences)")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             bad("hidden", self.hidden, "must be positive layer widths like 64,64")
         return self

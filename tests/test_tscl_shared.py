@@ -75,7 +75,7 @@ def test_the_edge_one_hot_reaches_the_network_input():
     carry = st.init_trials(jax.random.split(jax.random.PRNGKey(3), 1), plans)
     one = jax.tree.map(lambda x: x[0], (carry, plans))
     c, plan = one
-    _, _, traj = st.rollout(c.params, plan, c.memory, c.slots, jax.random.PRNGKey(4))
+    traj = st.rollout(c.params, plan, c.memory, c.slots, c.rnn_state, jax.random.PRNGKey(4))[-1]
     hot = np.asarray(traj["extra"])[..., -view.num_tasks:]
     np.testing.assert_array_equal(hot, np.eye(view.num_tasks)[np.asarray(traj["task"])])
     assert set(np.unique(traj["task"])) == {mid, right} and (np.asarray(traj["policy"]) == 0).all()

@@ -18,6 +18,16 @@ changing the learner never recompiles. Statistics (`Stats`, the outcome windows)
 with one policy per edge tasks and policies coincide; a shared task-conditioned policy (TSCL)
 still gives the Teacher each edge's numbers.
 
+Recurrent policies (``recurrent`` > 0, a GRU after each torso: networks.py): each env's
+recurrent state lives in the carry (``Carry.rnn_state``) and is zeroed wherever the acting
+policy's segment ends (a new episode, the next edge of a chain walk) or another policy takes
+over, and when a new plan restarts the episodes: one policy's memory never reaches another, and
+every segment starts from the same blank memory whether it is a chain's prefix or its learner.
+The update is backpropagation through time over the whole rollout: minibatches are whole env
+sequences (``num_envs / minibatches`` envs each, all ``rollout_len`` steps), and the loss re-runs
+the GRU along them from the state each env had at the rollout's start, with the rollout's resets.
+With ``recurrent = 0`` the state is an empty array and every program computes what it did before.
+
 Defaults and their sources: gamma 0.99, GAE lambda 0.95, clip 0.2, value coefficient 0.5,
 entropy 0.01, 4 epochs x 4 minibatches, lr 2.5e-4, grad norm 0.5 (PureJaxRL's tuned PPO, the
 common baseline); the paper's appendix values (GAE 0.95, lr 1e-3, entropy 1e-3) and the authors'
@@ -59,6 +69,7 @@ class PPOConfig:
     torso: str = "mlp"            # "mlp" | "cnn" (the paper's 2 conv + 2 dense)
     hidden: tuple[int, ...] = (64, 64)
     shared_torso: bool = False    # one torso under actor and critic (networks.py)
+    recurrent: int = 0            # GRU units after each torso; 0: feed-forward (networks.py)
     window: int = 100             # per-policy outcome window (the convergence test's W)
 
     def __post_init__(self):
@@ -68,6 +79,11 @@ class PPOConfig:
             raise ValueError(f"torso must be 'mlp' or 'cnn', got {self.torso!r}")
         if (self.num_envs * self.rollout_len) % self.minibatches:
             raise ValueError("num_envs * rollout_len must be divisible by minibatches")
+        if self.recurrent < 0:
+            raise ValueError(f"recurrent must be 0 or a positive GRU size, got {self.recurrent}")
+        if self.recurrent and self.num_envs % self.minibatches:
+            raise ValueError("a recurrent policy's minibatches are whole env sequences: "
+                             "num_envs must be divisible by minibatches")
 
     @property
     def chunk_interactions(self) -> int:
@@ -75,8 +91,10 @@ class PPOConfig:
 
     @property
     def network(self) -> str:
-        """How results name the network: torso, widths, and whether the torso is shared."""
-        return f"{self.torso} {list(self.hidden)}" + (" shared" if self.shared_torso else "")
+        """How results name the network: torso, widths, the GRU, whether the torso is shared."""
+        return (f"{self.torso} {list(self.hidden)}" + (f" gru {self.recurrent}" if self.recurrent
+                                                       else "")
+                + (" shared" if self.shared_torso else ""))
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -87,6 +105,7 @@ class Carry:
     params: dict
     opt_state: tuple
     slots: object          # Slot with a leading env axis
+    rnn_state: jax.Array   # float[num_envs, S]: each env's recurrent state (S = 0: none)
     memory: object         # the view's per-trial memory (reached-state buffer)
     key: jax.Array
     outcomes: jax.Array    # bool[num_tasks, W]: last W segment outcomes per task
@@ -121,7 +140,7 @@ class Student:
         self.domain, self.view, self.cfg = domain, view, config
         self.dist = for_domain(domain)
         self.net = ActorCritic(self.dist.head_size, config.torso, tuple(config.hidden),
-                               config.shared_torso)
+                               config.shared_torso, config.recurrent)
         self.tx = optax.adam(config.lr, eps=1e-5)
         obs, _ = domain.reset(jax.random.PRNGKey(0))
         grid, extra = domain.features(obs)
@@ -147,20 +166,25 @@ class Student:
         slots = jax.vmap(self.view.reset, in_axes=(0, None, None))(
             jax.random.split(k_env, self.cfg.num_envs), plan, memory)
         k = self.num_tasks
-        return Carry(params, jax.vmap(self.tx.init)(params), slots, memory, k_run,
+        rnn_state = jnp.zeros((self.cfg.num_envs, self.net.state_size), jnp.float32)
+        return Carry(params, jax.vmap(self.tx.init)(params), slots, rnn_state, memory, k_run,
                      jnp.zeros((k, self.cfg.window), bool), jnp.zeros(k, jnp.int32),
                      jnp.int32(0), plan)
 
     def restart_if_replanned(self, carry: Carry, plan: Plan) -> Carry:
         """Fresh episodes when the plan differs from the last chunk's, so that every step of a
-        chunk serves its own plan (no frozen leftovers of the previous learner)."""
+        chunk serves its own plan (no frozen leftovers of the previous learner), with fresh
+        recurrent states (the HER Student's carry, which shares this, has none)."""
         same = jax.tree.reduce(jnp.logical_and, jax.tree.map(
             lambda a, b: jnp.all(a == b), carry.plan, plan))
         key, k_reset = jax.random.split(carry.key)
         fresh = jax.vmap(self.view.reset, in_axes=(0, None, None))(
             jax.random.split(k_reset, self.cfg.num_envs), plan, carry.memory)
         slots = jax.tree.map(lambda old, new: jnp.where(same, old, new), carry.slots, fresh)
-        return carry.replace(slots=slots, key=key, plan=plan)
+        carry = carry.replace(slots=slots, key=key, plan=plan)
+        if isinstance(carry, Carry):
+            carry = carry.replace(rnn_state=jnp.where(same, carry.rnn_state, 0.0))
+        return carry
 
     def features(self, slot):
         grid, extra = self.domain.features(slot.obs)
@@ -181,18 +205,20 @@ class Student:
         ids, valid = _first_true(self.view.acting(plan), self.max_acting)
         return jax.tree.map(lambda p: p[ids], params), ids, valid
 
-    def _act(self, acting, slots):
-        """Network input, acting policy, logits and value of a batch of slots."""
+    def _act(self, acting, slots, rnn_state):
+        """Network input, acting policy, logits, value and next recurrent state of a batch of
+        slots with recurrent states `rnn_state`."""
         params, ids, valid = acting
         grid, extra = jax.vmap(self.features)(slots)
         pol = jax.vmap(self.view.policy)(slots)
-        logits, value = apply_members(self.net, params, grid, extra, membership(ids, valid, pol))
-        return grid, extra, pol, logits, value
+        logits, value, rnn_state = apply_members(self.net, params, grid, extra,
+                                                 membership(ids, valid, pol), rnn_state)
+        return grid, extra, pol, logits, value, rnn_state
 
-    def _env_step(self, acting, plan: Plan, memory, slots, key):
+    def _env_step(self, acting, plan: Plan, memory, slots, rnn_state, key):
         k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
         n = self.cfg.num_envs
-        grid, extra, pol, logits, value = self._act(acting, slots)
+        grid, extra, pol, logits, value, rnn_state = self._act(acting, slots, rnn_state)
         action, logp = self.dist.sample(k_act, logits)
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
                                                        slots.env_state,
@@ -205,35 +231,39 @@ class Student:
         done = info.episode_done
         nxt = jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)),
                                                   f, m), fresh, moved)
+        # a blank memory for the next step where this segment ended or another policy acts next
+        reset = info.seg_done | (jax.vmap(self.view.policy)(nxt) != pol)
+        rnn_state = jnp.where(reset[:, None], 0.0, rnn_state)
         task = jax.vmap(self.view.task)(slots)
         trans = dict(grid=grid, extra=extra, policy=pol, task=task, learn=plan.trainable[task],
                      action=action, logp=logp, value=value,
                      reward=info.reward, done=info.seg_done, success=info.seg_success,
-                     episode_done=done, episode_success=info.episode_success,
+                     episode_done=done, episode_success=info.episode_success, reset=reset,
                      **self._step_record(moved, term))
-        return memory, nxt, trans
+        return memory, nxt, rnn_state, trans
 
     def _step_record(self, moved, terminated) -> dict:
         """What a subclass's update needs of each step beyond PPO's (QRM: the labels)."""
         return {}
 
-    def rollout(self, params, plan, memory, slots, key):
+    def rollout(self, params, plan, memory, slots, rnn_state, key):
+        """rollout_len steps of every env -> (memory, slots, recurrent states, trajectory
+        [T, num_envs, ...]); `traj["reset"]`: the state was zeroed after that step."""
         acting = self._acting(params, plan)
 
         def body(c, k):
-            memory, slots = c
-            memory, slots, trans = self._env_step(acting, plan, memory, slots, k)
-            return (memory, slots), trans
-        (memory, slots), traj = jax.lax.scan(body, (memory, slots),
-                                             jax.random.split(key, self.cfg.rollout_len))
-        return memory, slots, traj
+            memory, slots, rnn_state, trans = self._env_step(acting, plan, *c, k)
+            return (memory, slots, rnn_state), trans
+        (memory, slots, rnn_state), traj = jax.lax.scan(
+            body, (memory, slots, rnn_state), jax.random.split(key, self.cfg.rollout_len))
+        return memory, slots, rnn_state, traj
 
     # ------------------------------------------------------------------ update
-    def _targets(self, params, plan, traj, last_slots) -> dict:
+    def _targets(self, params, plan, traj, last_slots, last_rnn_state) -> dict:
         """Per-sample training targets: {"adv", "target"} ([T, B]); segments end at `done`
         (no bootstrap)."""
         cfg = self.cfg
-        last_value = self._act(self._acting(params, plan), last_slots)[-1]
+        last_value = self._act(self._acting(params, plan), last_slots, last_rnn_state)[4]
         notdone = 1.0 - traj["done"].astype(jnp.float32)
         lam = cfg.gae_lambda if cfg.advantage == "gae" else 1.0
 
@@ -264,15 +294,45 @@ class Student:
         ids, valid = _first_true(trainable, self.max_learners)
         return ids, valid, jnp.zeros(self.num_policies, bool).at[ids].max(valid)
 
-    def _loss(self, params, batch, ids, valid):
+    def _forward(self, params, batch, member):
+        """logits and values of a minibatch's samples under the M networks `params` (`member`:
+        float[M, B]). A recurrent Student's minibatch is whole env sequences ([b, T, ...], its
+        samples env by env) and each env's state at the rollout's start (`rnn_state`): the GRU
+        re-runs along them with the rollout's resets, so the gradient flows back through time
+        over the whole rollout, not just one step from a stored state."""
+        if not self.cfg.recurrent:
+            return apply_members(self.net, params, batch["grid"], batch["extra"], member)[:2]
+        b, t = batch["reset"].shape
+        time_major = lambda x: jnp.swapaxes(x, 0, 1)  # noqa: E731 - [b, T, ...] <-> [T, b, ...]
+
+        def step(rnn_state, x):
+            grid, extra, reset, m = x
+            logits, value, rnn_state = apply_members(self.net, params, grid, extra, m, rnn_state)
+            return jnp.where(reset[:, None], 0.0, rnn_state), (logits, value)
+
+        xs = (time_major(batch["grid"]), time_major(batch["extra"]), time_major(batch["reset"]),
+              member.reshape(-1, b, t).transpose(2, 0, 1))
+        _, (logits, value) = jax.lax.scan(step, batch["rnn_state"], xs)
+        return time_major(logits).reshape(b * t, -1), time_major(value).reshape(-1)
+
+    def _samples(self, minibatch):
+        """A minibatch as flat samples: a recurrent Student's env sequences, env by env."""
+        if not self.cfg.recurrent:
+            return minibatch
+        size = minibatch["policy"].size
+        return {name: x.reshape((size,) + x.shape[2:]) for name, x in minibatch.items()
+                if name != "rnn_state"}
+
+    def _loss(self, params, minibatch, ids, valid):
         cfg = self.cfg
         # Only the learners' networks run: gather them, evaluate, and let autodiff scatter
         # their gradients back onto the stacked parameters. member[m, b]: sample b is learner
         # m's; every per-learner statistic is a masked sum over the sample axis.
+        batch = self._samples(minibatch)
         member = membership(ids, valid, batch["policy"]) * batch["learn"]
         count = jnp.maximum(member.sum(1), 1.0)
         chosen = jax.tree.map(lambda p: p[ids], params)
-        logits, value = apply_members(self.net, chosen, batch["grid"], batch["extra"], member)
+        logits, value = self._forward(chosen, minibatch, member)
         logp = self.dist.log_prob(logits, batch["action"])
         mean = (member * batch["adv"]).sum(1) / count
         std = jnp.sqrt((member * (batch["adv"] - mean[:, None]) ** 2).sum(1) / count)
@@ -285,19 +345,33 @@ class Student:
         per_sample = pg + cfg.vf_coef * vf - cfg.ent_coef * ent
         return jnp.sum(member * per_sample / count[:, None])
 
-    def update(self, params, opt_state, traj, last_slots, plan: Plan, key):
+    def _minibatch_source(self, per_sample, traj, first_rnn_state):
+        """(data, units): minibatches take `units` rows of every entry of `data`. Feed-forward:
+        the rollout's samples ([T * num_envs, ...]). Recurrent: its env sequences, env-major
+        ([num_envs, T, ...]), with the resets and each env's first recurrent state."""
+        if not self.cfg.recurrent:
+            units = self.cfg.rollout_len * self.cfg.num_envs
+            return {name: x.reshape((units,) + x.shape[2:])
+                    for name, x in per_sample.items()}, units
+        data = {name: jnp.swapaxes(x, 0, 1) for name, x in per_sample.items()}
+        data.update(reset=jnp.swapaxes(traj["reset"], 0, 1), rnn_state=first_rnn_state)
+        return data, self.cfg.num_envs
+
+    def update(self, params, opt_state, traj, first_rnn_state, last_slots, last_rnn_state,
+               plan: Plan, key):
+        """PPO epochs on one rollout: `traj` from `rollout`, which started from recurrent
+        states `first_rnn_state` and ended at `last_slots`, `last_rnn_state`."""
         cfg = self.cfg
         ids, valid, trainable = self._learners(self.view.trainable(plan))
-        size = cfg.rollout_len * cfg.num_envs
         per_sample = {name: traj[name] for name in ("grid", "extra", "policy", "action", "logp",
                                                     "value")}
         per_sample["learn"] = traj["learn"].astype(jnp.float32)
-        per_sample.update(self._targets(params, plan, traj, last_slots))
-        flat = {name: x.reshape((size,) + x.shape[2:]) for name, x in per_sample.items()}
+        per_sample.update(self._targets(params, plan, traj, last_slots, last_rnn_state))
+        data, units = self._minibatch_source(per_sample, traj, first_rnn_state)
 
         def minibatch(c, idx):
             params, opt_state = c
-            batch = jax.tree.map(lambda x: x[idx], flat)
+            batch = jax.tree.map(lambda x: x[idx], data)
             grads = jax.grad(self._loss)(params, batch, ids, valid)
             grads = _clip_per_policy(grads, cfg.max_grad_norm)
             updates, new_opt = jax.vmap(self.tx.update)(grads, opt_state, params)
@@ -308,7 +382,7 @@ class Student:
                     jax.tree.map(keep, new_opt, opt_state)), None
 
         def epoch(c, k):
-            idx = jax.random.permutation(k, size).reshape(cfg.minibatches, -1)
+            idx = jax.random.permutation(k, units).reshape(cfg.minibatches, -1)
             return jax.lax.scan(minibatch, c, idx)[0], None
 
         (params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state),
@@ -323,10 +397,11 @@ class Student:
 
         def one_update(c, _):
             key, k_roll, k_upd = jax.random.split(c.key, 3)
-            memory, slots, traj = self.rollout(c.params, plan, c.memory, c.slots, k_roll)
+            memory, slots, rnn_state, traj = self.rollout(c.params, plan, c.memory, c.slots,
+                                                          c.rnn_state, k_roll)
             if train:
-                params, opt_state = self.update(c.params, c.opt_state, traj, slots, plan,
-                                                k_upd)
+                params, opt_state = self.update(c.params, c.opt_state, traj, c.rnn_state, slots,
+                                                rnn_state, plan, k_upd)
             else:
                 params, opt_state = c.params, c.opt_state
             task = traj["task"].reshape(-1)
@@ -344,7 +419,7 @@ class Student:
                 eval_steps=jnp.float32(0) if train else steps,
                 episodes=traj["episode_done"].sum().astype(jnp.float32),
                 episode_successes=traj["episode_success"].sum().astype(jnp.float32))
-            c = Carry(params, opt_state, slots, memory, key, outcomes, head,
+            c = Carry(params, opt_state, slots, rnn_state, memory, key, outcomes, head,
                       c.interactions + task.shape[0], plan)
             return c, stats
 

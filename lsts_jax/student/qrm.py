@@ -23,6 +23,9 @@ from .ppo import Student
 
 class QRMStudent(Student):
     def __init__(self, domain, view, config, importance_weight: bool = False, **kwargs):
+        if config.recurrent:
+            raise ValueError("QRM relabels single steps for every head, which a recurrent "
+                             "policy's memory does not allow: use a feed-forward network")
         super().__init__(domain, view, config, **kwargs)
         self.importance_weight = importance_weight
         dead = view.accepting | view.sink
@@ -35,9 +38,9 @@ class QRMStudent(Student):
 
     def _all_heads(self, params, grid, extra):
         """logits [U, N, A] and values [U, N] of every head on a batch."""
-        return jax.vmap(self.net.apply, in_axes=(0, None, None))(params, grid, extra)
+        return jax.vmap(self.net.apply, in_axes=(0, None, None))(params, grid, extra)[:2]
 
-    def _targets(self, params, plan, traj, last_slots) -> dict:
+    def _targets(self, params, plan, traj, last_slots, last_rnn_state) -> dict:
         cfg, view = self.cfg, self.view
         t_len, n = traj["action"].shape
         grid = traj["grid"].reshape((t_len * n,) + traj["grid"].shape[2:])
