@@ -74,7 +74,8 @@ def test_recurrent_state_is_blank_at_every_segment_start(gru_chain):
     edge's policy takes over, the env's next state is zero; elsewhere it carries on. A new
     plan zeroes every state; the same plan keeps them."""
     st, plan, params, carry = gru_chain
-    assert carry.rnn_state.shape == (8, 2 * 8) and not carry.rnn_state.any()  # two GRUs
+    assert {"actor_gru", "critic_gru"} <= set(params["params"])       # one GRU per torso
+    assert carry.rnn_state.shape == (8, 2 * 8) and not carry.rnn_state.any()
     step = jax.jit(lambda m, s, h, k: st._env_step(st._acting(params, plan), plan, m, s, h, k))
     memory, slots, state = carry.memory, carry.slots, carry.rnn_state
     seen = {"episode": 0, "next edge": 0, "goes on": 0}
@@ -208,9 +209,13 @@ def test_recurrent_options():
         QRMStudent(d, view, GRU)
 
 
+@pytest.mark.slow
 def test_lsts_on_the_turtlebot_with_a_gru_from_the_command_line(tmp_path):
-    """A tiny LSTS run (one trial, 5e3 interactions) with the camera and a GRU, end to end."""
-    args = ["--domain", "turtlebot", "--method", "lsts", "--recurrent", "32", "--trials", "1",
+    """A tiny LSTS run (one trial, 5e3 interactions) with the camera and a GRU over a shared
+    torso, end to end: 30 to 50 s on the 2-core CPU, nearly all of it compiling (`make
+    test-slow`)."""
+    args = ["--domain", "turtlebot", "--method", "lsts", "--recurrent", "32",
+            "--shared-torso", "true", "--trials", "1",
             "--budget", "5e3", "--num-envs", "4", "--rollout-len", "16", "--minibatches", "2",
             "--epochs", "1", "--hidden", "32", "--window", "10", "--eval-episodes", "2",
             "--progress", "false", "--checkpoint-every", "0", "--out", str(tmp_path)]
@@ -218,5 +223,5 @@ def test_lsts_on_the_turtlebot_with_a_gru_from_the_command_line(tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["settings"]["network"] == "mlp [32] gru 32"
+    assert s["settings"]["network"] == "mlp [32] gru 32 shared"
     assert s["interactions_mean"] >= 5e3 and s["eval_interactions_mean"] > 0
