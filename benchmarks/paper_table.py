@@ -88,6 +88,8 @@ def main(table: Table, argv=None):
     ap.add_argument("--jobs", type=int, default=1,
                     help="rows run at once, each in its own process (a GPU runs these small, "
                          "latency-bound programs side by side)")
+    ap.add_argument("--tag", default="",
+                    help="suffix of the result files' names (a partial or off-default table)")
     ap.add_argument("--rows-only", action="store_true",
                     help="run (or reuse) the rows and write no table (what --jobs runs)")
     args, run_options = ap.parse_known_args(argv)
@@ -147,7 +149,8 @@ def main(table: Table, argv=None):
                 tests[n] = {"t": float(np.nan_to_num(r.statistic)),
                             "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
 
-    tag = runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
+    tag = (runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
+           + (f"_{args.tag}" if args.tag else ""))
     os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
