@@ -1,7 +1,7 @@
 # The README's two set-up commands are `make run` and `make test`; both install into .venv/ first.
 PY      := .venv/bin/python
 STAMP   := .venv/.installed
-EXTRAS  ?= test
+EXTRAS  ?= test,mjx   # mjx: MuJoCo + MJX for the Panda domain, so that CI checks it too
 
 .PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda clean
 
@@ -59,14 +59,12 @@ bench-turtlebot-env: $(STAMP)
 bench-turtlebot: $(STAMP)
 	$(PY) benchmarks/bench_turtlebot.py $(BENCH_ARGS)
 
-# MJX Panda push vs brax's pusher; needs the mjx extra, installed here on top of EXTRAS.
+# MJX Panda push vs brax's pusher (brax 0.14.2 where installed; its absence is recorded)
 bench-panda-env: $(STAMP)
-	$(PY) -m pip install -q -e '.[$(EXTRAS),mjx]'
 	$(PY) -m benchmarks.bench_panda_env
 
 # LSTS, DiRL^c, LFS with the HER Student on Panda push, 5 trials (GPU; BENCH_ARGS=--small: smoke)
 bench-panda: $(STAMP)
-	$(PY) -m pip install -q -e '.[$(EXTRAS),mjx]'
 	$(PY) benchmarks/bench_panda.py $(BENCH_ARGS)
 
 clean:
