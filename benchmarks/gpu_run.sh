@@ -23,6 +23,12 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
     --target /tmp/site $WHEELS || exit 1
 # the persistent compilation cache: rows of a table that build the same program compile once
 export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=/tmp/jax-cache
+# GPU_DETERMINISTIC=1: no autotuning and deterministic kernels, so that a seed gives the same
+# numbers in every call (without it the 1e7 and 5e7 Table 1 runs differed: docs/RESULTS.md).
+# Not yet measured: its cost; it refuses max-pool gradients (the CNN torso).
+if [ "${GPU_DETERMINISTIC:-0}" = 1 ]; then
+    export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_deterministic_ops=true"
+fi
 rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
 # an earlier call's archives carried back in .resume/: finished rows, checkpoints of cut-off ones
 for t in .resume/*.tgz; do [ -f "$t" ] && tar -xzf "$t" -C /tmp/b; done
