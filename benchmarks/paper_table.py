@@ -7,9 +7,9 @@ steps; then a table of interactions to a converged policy set (mean +- sd; rows 
 converge report the budget they spent), final whole-task success (mean +- sd) and the number of
 sub-tasks (graph edges), with the paper's numbers beside ours; a learning-curve figure
 (whole-task success from S0 against training interactions, mean and a one-sd band over trials);
-time-to-threshold at the table's success threshold, 95 % by default (LSTS against the best baseline, LSTS^ct against LSTS) and
-unpaired t-tests (scipy, Welch) of success at 1e7 interactions (or at the budget, if smaller)
-between LSTS and each other row.
+time-to-threshold at the table's success threshold, 95 % by default (LSTS against the best
+baseline, LSTS^ct against LSTS) and unpaired t-tests (scipy, Welch) of success at 1e7
+interactions (or at the budget, if smaller) between LSTS and each other row.
 
 Each row's table entry, per-trial curve and provenance also go to <out>/<row>/table_row.json.
 With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget and
@@ -107,11 +107,13 @@ def main(table: Table, argv=None):
            "edge_budget": edge_budget, "run_options": run_options}
     started = time.perf_counter()
     pending = [n for n in names if not (args.reuse and _saved_row(args.out, n, key))]
+    ran = set()                   # rows just run by --jobs processes: read back, not rerun
     if args.jobs > 1 and len(pending) > 1:
         _run_parallel(table, pending, args, key)
+        ran = set(pending)
     rows, curves, origin = [], {}, {}
     for name in names:
-        saved = _saved_row(args.out, name, key) if args.reuse or args.jobs > 1 else None
+        saved = _saved_row(args.out, name, key) if args.reuse or name in ran else None
         if saved is None:
             saved = _run_row(table, name, os.path.join(args.out, name), key, grid, args.reuse)
         rows.append(saved["row"])
@@ -208,10 +210,9 @@ def _run_row(table, name, out, key, grid, resume=False):
                            "--eval-every", "10", "--eval-growth", "1.05",
                            "--edge-budget", str(key["edge_budget"]),
                            *options, *key["run_options"]])
-    ckpt = os.path.join(out, "checkpoints")
     s = run(cfg, resume=out if resume and _same_run(out, cfg) else None)
-    shutil.rmtree(ckpt, ignore_errors=True)        # table_row.json now holds the row
-    wall = s["wall_s"]
+    # table_row.json now holds the row
+    shutil.rmtree(os.path.join(out, "checkpoints"), ignore_errors=True)
     inter = np.array([t["interactions"] for t in s["trials"]], float)
     final = np.array([t["final_success"] for t in s["trials"]])
     stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
@@ -220,7 +221,7 @@ def _run_row(table, name, out, key, grid, resume=False):
            "converged": int(sum(t["converged"] for t in s["trials"])),
            "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
            "final_success_mean": float(final.mean()), "final_success_sd": float(final.std()),
-           "sub_tasks": s["settings"]["sub_tasks"], "wall_s": round(wall, 1),
+           "sub_tasks": s["settings"]["sub_tasks"], "wall_s": s["wall_s"],
            "paper": table.paper.get(name), "settings": s["settings"]}
     saved = {"key": key, "row": row, "curve": curve.tolist(), "provenance": runio.provenance()}
     runio.write_json(os.path.join(out, "table_row.json"), saved)
@@ -253,7 +254,8 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
         return f"({m / 1e6:.2f} +- {sd / 1e6:.2f})e6"
 
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
-             f"paper success | crosses {table.threshold:.0%} at |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             f"paper success | crosses {table.threshold:.0%} at |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         p_int, p_sd, p_succ = r["paper"] or (None, None, None)
         reported = (sci(p_int, p_sd) if p_int else "did not converge") if r["paper"] else "-"
