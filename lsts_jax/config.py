@@ -26,7 +26,10 @@ HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on
         "tscl_policy": "TSCL's Student: shared (one network for every edge, the edge's one-hot "
                        "in its input: the paper's) or per_edge (one policy per edge)",
         "recurrent": "GRU units after each torso of the PPO Student's networks, for partially "
-                     "observable domains (0: feed-forward); minibatches then split the envs"}
+                     "observable domains (0: feed-forward); minibatches then split the envs",
+        "unroll": "loop bodies per iteration of the PPO Student's scans: on a GPU each loop "
+                  "iteration costs a launch, so 8-16 can run the same numbers faster; on a CPU "
+                  "it only lengthens compiling"}
 """What an option does, for `--help`, where its name and default do not say it."""
 
 
@@ -103,6 +106,7 @@ class RunConfig:
     hidden: tuple = field(default=_PPO.hidden)
     shared_torso: bool = _PPO.shared_torso   # one torso under actor and critic
     recurrent: int = _PPO.recurrent          # GRU size (0: feed-forward; student/networks.py)
+    unroll: int = _PPO.unroll                # scan bodies per loop iteration (student/ppo.py)
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
     shard: bool = True                # shard the trial axis over all devices when >1
@@ -143,7 +147,7 @@ class RunConfig:
             if getattr(self, name) not in options:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
-                     "minibatches", "window", "eval_episodes",
+                     "minibatches", "window", "eval_episodes", "unroll",
                      "eval_segments", "curve_episodes"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")

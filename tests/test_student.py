@@ -107,6 +107,21 @@ def test_same_seed_same_numbers():
     assert not np.array_equal(a[-1].return_sum, c[-1].return_sum)
 
 
+def test_unrolled_scans_give_the_same_numbers():
+    """--unroll changes only how the loops are laid out for the device: a Student whose scans
+    run 3 bodies per iteration (the rollout, the advantages, the minibatches; 3 divides none
+    of their lengths) trains to the same numbers as the rolled one."""
+    _, view, rolled = make("achieve mid_right ; achieve right")
+    unrolled = make("achieve mid_right ; achieve right",
+                    cfg=dataclasses.replace(CFG, unroll=3))[2]
+    plan = route_plan(view, {0: 0, 1: 1}, [True, True])
+    (a_carry, a), (b_carry, b) = (train(st, plan, chunks=2, seed=3) for st in (rolled, unrolled))
+    for x, y in zip(jax.tree.leaves((a, a_carry.params)), jax.tree.leaves((b, b_carry.params))):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="unroll"):
+        PPOConfig(unroll=0)
+
+
 def test_draw_follows_the_weights():
     weights = jnp.array([[0.0, 1.0, 3.0, 0.0], [2.0, 0.0, 0.0, 2.0]])
     idx = np.asarray(draw(jax.random.PRNGKey(0), jnp.broadcast_to(weights, (20000, 2, 4))))

@@ -71,6 +71,8 @@ class PPOConfig:
     shared_torso: bool = False    # one torso under actor and critic (networks.py)
     recurrent: int = 0            # GRU units after each torso; 0: feed-forward (networks.py)
     window: int = 100             # per-policy outcome window (the convergence test's W)
+    unroll: int = 1               # loop bodies per iteration of every scan (rollout, advantages,
+                                  # minibatches): a GPU pays per iteration, a CPU compiles longer
 
     def __post_init__(self):
         if self.advantage not in ADVANTAGES:
@@ -79,6 +81,8 @@ class PPOConfig:
             raise ValueError(f"torso must be 'mlp' or 'cnn', got {self.torso!r}")
         if (self.num_envs * self.rollout_len) % self.minibatches:
             raise ValueError("num_envs * rollout_len must be divisible by minibatches")
+        if self.unroll < 1:
+            raise ValueError(f"unroll must be a positive integer, got {self.unroll}")
         if self.recurrent < 0:
             raise ValueError(f"recurrent must be 0 or a positive GRU size, got {self.recurrent}")
         if self.recurrent and self.num_envs % self.minibatches:
@@ -255,7 +259,8 @@ class Student:
             memory, slots, rnn_state, trans = self._env_step(acting, plan, *c, k)
             return (memory, slots, rnn_state), trans
         (memory, slots, rnn_state), traj = jax.lax.scan(
-            body, (memory, slots, rnn_state), jax.random.split(key, self.cfg.rollout_len))
+            body, (memory, slots, rnn_state), jax.random.split(key, self.cfg.rollout_len),
+            unroll=self.cfg.unroll)
         return memory, slots, rnn_state, traj
 
     # ------------------------------------------------------------------ update
@@ -277,7 +282,8 @@ class Student:
 
         zero = jnp.zeros_like(last_value)
         _, (adv, ret) = jax.lax.scan(back, (zero, last_value, last_value),
-                                     (traj["reward"], traj["value"], notdone), reverse=True)
+                                     (traj["reward"], traj["value"], notdone), reverse=True,
+                                     unroll=cfg.unroll)
         if cfg.advantage == "gae":
             return {"adv": adv, "target": adv + traj["value"]}
         # the authors' variant: returns normalised per policy over its learning samples,
@@ -312,7 +318,7 @@ class Student:
 
         xs = (time_major(batch["grid"]), time_major(batch["extra"]), time_major(batch["reset"]),
               member.reshape(-1, b, t).transpose(2, 0, 1))
-        _, (logits, value) = jax.lax.scan(step, batch["rnn_state"], xs)
+        _, (logits, value) = jax.lax.scan(step, batch["rnn_state"], xs, unroll=self.cfg.unroll)
         return time_major(logits).reshape(b * t, -1), time_major(value).reshape(-1)
 
     def _samples(self, minibatch):
@@ -383,10 +389,11 @@ class Student:
 
         def epoch(c, k):
             idx = jax.random.permutation(k, units).reshape(cfg.minibatches, -1)
-            return jax.lax.scan(minibatch, c, idx)[0], None
+            return jax.lax.scan(minibatch, c, idx, unroll=cfg.unroll)[0], None
 
         (params, opt_state), _ = jax.lax.scan(epoch, (params, opt_state),
-                                              jax.random.split(key, cfg.epochs))
+                                              jax.random.split(key, cfg.epochs),
+                                              unroll=cfg.unroll)
         return params, opt_state
 
     # ------------------------------------------------------------------ the chunk

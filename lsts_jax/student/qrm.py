@@ -70,7 +70,7 @@ class QRMStudent(Student):
             return (adv, v), adv
 
         _, adv = jax.lax.scan(back, (jnp.zeros_like(last_value), last_value),
-                              (reward, value, notdone, nxt), reverse=True)
+                              (reward, value, notdone, nxt), reverse=True, unroll=cfg.unroll)
         return {"adv": adv, "target": adv + value, "head_value": value,
                 "head_logp": logp.T.reshape(t_len, n, -1)}
 
