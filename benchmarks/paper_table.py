@@ -15,7 +15,10 @@ Each row's table entry, per-trial curve and provenance also go to <out>/<row>/ta
 With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget and
 run options is read back instead of run again: a table can be gathered over several calls (the
 GPU machine's calls last at most 10 minutes), here or on another machine; the device in the
-file names and provenance is then the rows' (all must agree), not this process's.
+file names and provenance is then the rows' (all must agree), not this process's. Options that
+only lay the program out for the device (`--unroll`: tests/test_student.py shows it changes no
+number) go to every run but not into that comparison, so rows run with and without them gather
+into one table; each row's settings still record them.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ CHECKPOINT_EVERY = 100      # teacher steps between a row's checkpoints (what --
 PAPER_METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
 PLAIN_ROWS = {m: (m, ()) for m in PAPER_METHODS}
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+LAYOUT_OPTIONS = ("--unroll",)   # run options (each with one value) that change no number
 
 
 @dataclass(frozen=True)
@@ -104,18 +108,19 @@ def main(table: Table, argv=None):
         ap.error(f"unknown row {unknown[0]!r}: choose from {', '.join(table.rows)}")
     grid = np.linspace(0, budget, 201)
     key = {"domain": table.domain, "trials": trials, "budget": budget,
-           "edge_budget": edge_budget, "run_options": run_options}
+           "edge_budget": edge_budget, "run_options": _numbers_options(run_options)}
     started = time.perf_counter()
     pending = [n for n in names if not (args.reuse and _saved_row(args.out, n, key))]
     ran = set()                   # rows just run by --jobs processes: read back, not rerun
     if args.jobs > 1 and len(pending) > 1:
-        _run_parallel(table, pending, args, key)
+        _run_parallel(table, pending, args, key, run_options)
         ran = set(pending)
     rows, curves, origin = [], {}, {}
     for name in names:
         saved = _saved_row(args.out, name, key) if args.reuse or name in ran else None
         if saved is None:
-            saved = _run_row(table, name, os.path.join(args.out, name), key, grid, args.reuse)
+            saved = _run_row(table, name, os.path.join(args.out, name), key, grid, run_options,
+                             args.reuse)
         rows.append(saved["row"])
         curves[name] = np.asarray(saved["curve"])
         origin[name] = saved["provenance"]
@@ -172,13 +177,27 @@ def main(table: Table, argv=None):
     print(f"wrote {base}.json, .md, .png")
 
 
-def _run_parallel(table, names, args, key):
+def _numbers_options(run_options):
+    """`run_options` less LAYOUT_OPTIONS and their values: the options a row's numbers depend
+    on, which --reuse compares."""
+    kept, skip = [], False
+    for opt in run_options:
+        if skip:
+            skip = False
+        elif opt in LAYOUT_OPTIONS:
+            skip = True
+        elif opt.split("=")[0] not in LAYOUT_OPTIONS:
+            kept.append(opt)
+    return kept
+
+
+def _run_parallel(table, names, args, key, run_options):
     """Run rows `names` in `args.jobs` processes at once (`main` with --rows-only, one row
     each; spawned, so that no process inherits another's JAX state); a row that fails stops
     the table with its name."""
     argv = ["--trials", str(key["trials"]), "--budget", repr(key["budget"]),
             "--edge-budget", repr(key["edge_budget"]), "--out", args.out, "--reuse",
-            "--rows-only", *key["run_options"]]
+            "--rows-only", *run_options]
     # every process would take 75 % of the GPU's memory up front
     os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     spawn = multiprocessing.get_context("spawn")
@@ -198,7 +217,7 @@ def _run_parallel(table, names, args, key):
         raise SystemExit(f"rows {', '.join(failed)} failed (their output is above)")
 
 
-def _run_row(table, name, out, key, grid, resume=False):
+def _run_row(table, name, out, key, grid, run_options, resume=False):
     """One row's run: its table entry, per-trial curve on `grid`, provenance; saved in `out`.
     The run checkpoints every CHECKPOINT_EVERY teacher steps; with `resume`, a run cut off
     with the same configuration goes on from its checkpoint (its wall time adds up)."""
@@ -209,7 +228,7 @@ def _run_row(table, name, out, key, grid, resume=False):
                            "--checkpoint-every", str(CHECKPOINT_EVERY),
                            "--eval-every", "10", "--eval-growth", "1.05",
                            "--edge-budget", str(key["edge_budget"]),
-                           *options, *key["run_options"]])
+                           *options, *run_options])
     s = run(cfg, resume=out if resume and _same_run(out, cfg) else None)
     # table_row.json now holds the row
     shutil.rmtree(os.path.join(out, "checkpoints"), ignore_errors=True)

@@ -313,6 +313,7 @@ class Run:
                                             if cfg.learner == "ppo" else
                                             f"mlp {list(cfg.her().hidden)} ({cfg.her_algo})"),
                                 "chunk_interactions": cfg.chunk_interactions,
+                                "unroll": cfg.unroll,
                                 "signal": cfg.signal, "eta": cfg.eta,
                                 "eta_per_path": cfg.eta_per_path, "window": cfg.window,
                                 "budget": cfg.budget,

@@ -57,6 +57,11 @@ def test_reuse_reads_rows_back_only_for_the_same_settings(built):
     before = len(calls)
     paper_table.main(TINY, ["--out", str(root / "runs"), "--reuse", *ARGS])
     assert len(calls) == before                       # nothing ran again
+    # an option that lays the program out differently changes no number: rows still match
+    paper_table.main(TINY, ["--out", str(root / "runs"), "--reuse", "--unroll", "4", *ARGS])
+    assert len(calls) == before
+    assert paper_table._numbers_options(["--unroll", "4", "--horizon", "50", "--unroll=2"]) \
+        == ["--horizon", "50"]
     runs = str(root / "runs")
     key = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())["key"]
     assert paper_table._saved_row(runs, "lfs", key) is not None
