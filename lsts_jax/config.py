@@ -137,7 +137,8 @@ class RunConfig:
             bad("recurrent", self.recurrent, "QRM relabels single steps for every head, which "
                 "a recurrent policy's memory does not allow: use --recurrent 0")
         choices = {"student": ("auto", "ppo", "her"), "her_algo": ("ddpg", "sac"),
-                   "reset_mode": RESET_MODES, "signal": ("return", "progress"), "sampler": ("epsilon", "thompson"),
+                   "reset_mode": RESET_MODES, "signal": ("return", "progress"),
+                   "sampler": ("epsilon", "thompson"),
                    "advantage": ("gae", "mc"), "torso": ("mlp", "cnn"),
                    "potential": ("distance", "value"), "any_order": ANY_ORDER_FORMS,
                    "tscl_variant": ("online", "window", "sampling"),
@@ -213,7 +214,8 @@ class RunConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window)
 
     def ppo(self) -> PPOConfig:
-        same = ({f.name for f in fields(PPOConfig)} & {f.name for f in fields(RunConfig)}) - {"hidden"}
+        same = ({f.name for f in fields(PPOConfig)}
+                & {f.name for f in fields(RunConfig)}) - {"hidden"}
         return PPOConfig(**{name: getattr(self, name) for name in same},
                          updates_per_chunk=self.chunk_updates,
                          hidden=tuple(int(h) for h in self.hidden))

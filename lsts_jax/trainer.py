@@ -6,9 +6,9 @@ plans (fixed-shape arrays: no recompiles), a metrics line per trial. Trials that
 running frozen plans (nothing trains, their counters are ignored) until at most half of the
 running batch is still learning; then the batch is compacted to the live trials (`compact`,
 on by default): one recompile per halving, so a slow trial does not make every finished one
-run with it. The parked carries return for evaluation and checkpoints. Checkpoints hold teacher states, student parameters, optimiser
-states, env states and RNG keys; `--resume` restores them and ends with the same summary.json
-as an uninterrupted run.
+run with it. The parked carries return for evaluation and checkpoints. Checkpoints hold teacher
+states, student parameters, optimiser states, env states and RNG keys; `--resume` restores them
+and ends with the same summary.json as an uninterrupted run.
 """
 
 from __future__ import annotations

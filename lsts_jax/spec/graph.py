@@ -83,8 +83,8 @@ def _build(spec: Spec) -> _Raw:
     if isinstance(spec, Ensuring):
         g, b = _build(spec.spec), spec.pred
         return _Raw(g.n,
-                    [Edge(e.src, e.dst, _conj(e.reach, b), tuple(_conj(c, b) for c in e.constraints))
-                     for e in g.edges],
+                    [Edge(e.src, e.dst, _conj(e.reach, b),
+                          tuple(_conj(c, b) for c in e.constraints)) for e in g.edges],
                     {f: tuple(_conj(c, b) for c in cs) for f, cs in g.loops.items()})
     parts = [_build(p) for p in spec.parts]
     if isinstance(spec, Seq):

@@ -3,8 +3,8 @@
 Every method keeps its policies (one per sub-task edge, per reward-machine state, or a single
 one) as one pytree whose leaves carry a leading axis of size K. A forward pass evaluates only the
 policies that can act (or train), at most a static number M of them, on the whole batch and
-selects each sample's own policy with a membership matrix: at the sizes used here (K <= ~33, small networks) that is cheaper than
-gathering per-sample weights, keeps one compiled program for any choice of learner, and makes
+selects each sample's own policy with a membership matrix: at the sizes used here (K <= ~33,
+small networks) that is cheaper than gathering per-sample weights, keeps one compiled program for any choice of learner, and makes
 the per-policy masked update a plain `where` on the K axis.
 
 Two torsos:
