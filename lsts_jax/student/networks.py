@@ -4,8 +4,8 @@ Every method keeps its policies (one per sub-task edge, per reward-machine state
 one) as one pytree whose leaves carry a leading axis of size K. A forward pass evaluates only the
 policies that can act (or train), at most a static number M of them, on the whole batch and
 selects each sample's own policy with a membership matrix: at the sizes used here (K <= ~33,
-small networks) that is cheaper than gathering per-sample weights, keeps one compiled program for any choice of learner, and makes
-the per-policy masked update a plain `where` on the K axis.
+small networks) that is cheaper than gathering per-sample weights, keeps one compiled program
+for any choice of learner, and makes the per-policy masked update a plain `where` on the K axis.
 
 Two torsos:
 * ``mlp``: flatten -> Dense(h) -> tanh -> Dense(h) -> tanh (the fast one on CPUs; 64x64 default);
