@@ -109,11 +109,13 @@ def test_same_seed_same_numbers():
 
 def test_unrolled_scans_give_the_same_numbers():
     """--unroll changes only how the loops are laid out for the device: a Student whose scans
-    run 3 bodies per iteration (the rollout, the advantages, the minibatches; 3 divides none
-    of their lengths) trains to the same numbers as the rolled one."""
-    _, view, rolled = make("achieve mid_right ; achieve right")
+    run 2 bodies per iteration (the rollout, the advantages, the epochs and minibatches; 2
+    divides none of their lengths) trains to the same numbers as the rolled one."""
+    cfg = dataclasses.replace(CFG, num_envs=4, rollout_len=9, updates_per_chunk=1, epochs=3,
+                              minibatches=3)
+    _, view, rolled = make("achieve mid_right ; achieve right", cfg=cfg)
     unrolled = make("achieve mid_right ; achieve right",
-                    cfg=dataclasses.replace(CFG, unroll=3))[2]
+                    cfg=dataclasses.replace(cfg, unroll=2))[2]
     plan = route_plan(view, {0: 0, 1: 1}, [True, True])
     (a_carry, a), (b_carry, b) = (train(st, plan, chunks=2, seed=3) for st in (rolled, unrolled))
     for x, y in zip(jax.tree.leaves((a, a_carry.params)), jax.tree.leaves((b, b_carry.params))):
