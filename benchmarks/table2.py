@@ -6,7 +6,7 @@ same spec with `any_order` written out as the plain `or` of its 24 orderings
 discard rule has the most to prune.
 
     python benchmarks/table2.py            # GPU scale: 10 trials, budget 5e7
-    python benchmarks/table2.py --small    # this CPU: 2 trials, budget 1e6
+    python benchmarks/table2.py --small    # this CPU: 2 trials, budget 5e5
 
 Writes benchmarks/results/table2_<device>[_small].{json,md,png}; benchmarks/paper_table.py says
 what is in them and how `--reuse` gathers a table over several calls. Any further option goes
@@ -27,7 +27,7 @@ TABLE2 = Table(
     paper={"lsts": (8.61e6, 0.12e6, "0.87 +- 0.04"), "lfs": (None, None, "0 +- 0 at 5e7"),
            "gsrs": (None, None, "0.05 +- 0.04 at 5e7"), "qrm": (None, None, "0.05 +- 0.04 at 5e7"),
            "tscl": (None, None, "0 +- 0 at 5e7")},
-    small=(2, 1e6, 2e5), full=(10, 5e7, 5e5), title="Search and rescue")
+    small=(2, 5e5, 1e5), full=(10, 5e7, 5e5), title="Search and rescue")
 
 if __name__ == "__main__":
     main(TABLE2)

@@ -154,15 +154,18 @@ def test_sharded_trials_match_unsharded(tmp_path):
     """Under 4 forced host devices, sharding the trial axis changes no number."""
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
     args = SMALL[:SMALL.index("--trials")] + ["--trials", "4"] + SMALL[SMALL.index("--seed"):]
-    summaries = []
-    for shard in ("true", "false"):
-        out = tmp_path / shard
-        r = subprocess.run([sys.executable, "-m", "lsts_jax.run", *args, "--method", "lsts",
-                            "--budget", "6e4", "--shard", shard, "--out", str(out)],
-                           capture_output=True, text=True, timeout=600, env=env)
-        assert r.returncode == 0, r.stderr[-2000:]
-        summaries.append(json.loads((out / "summary.json").read_text()))
-    sharded, plain = summaries
+    # both runs at once: each compiles for most of its time, on one core of its own
+    procs = {shard: subprocess.Popen([sys.executable, "-m", "lsts_jax.run", *args, "--method",
+                                      "lsts", "--budget", "6e4", "--shard", shard,
+                                      "--out", str(tmp_path / shard)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     text=True, env=env)
+             for shard in ("true", "false")}
+    for proc in procs.values():
+        err = proc.communicate(timeout=600)[1]
+        assert proc.returncode == 0, err[-2000:]
+    sharded, plain = (json.loads((tmp_path / shard / "summary.json").read_text())
+                      for shard in procs)
     assert sharded["trials"] == plain["trials"]
 
 
