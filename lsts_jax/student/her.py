@@ -424,30 +424,14 @@ class HERStudent(Student):
             nets["actor"], nets["norm"])
         return jnp.einsum("mb,mba->ba", membership(ids, valid, policy), actions)
 
-    def _advance(self, plan: Plan, memory, slots, action, key):
-        """One env step of every slot and the task layer's bookkeeping: (memory, slots after
-        the step before any reset, next slots, StepInfo, terminated)."""
-        k_env, k_task, k_reset = jax.random.split(key, 3)
-        n = self.cfg.num_envs
-        obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
-                                                       slots.env_state, action)
-        moved, info = jax.vmap(self.view.after_step, in_axes=(0, 0, 0, 0, 0, None))(
-            jax.random.split(k_task, n), slots, state, obs, term, plan)
-        memory = self.view.remember(memory, slots, info, moved)
-        fresh = jax.vmap(self.view.reset, in_axes=(0, None, None))(
-            jax.random.split(k_reset, n), plan, memory)
-        done = info.episode_done
-        nxt = jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)),
-                                                  f, m), fresh, moved)
-        return memory, moved, nxt, info, term
-
     def _collect_step(self, acting, plan: Plan, memory, slots, key, train: bool):
         k_act, k_step = jax.random.split(key)
         vx = jax.vmap(self.view.extra)(slots)
         x = jax.vmap(self._input)(slots.obs, vx)
         pol = jax.vmap(self.view.policy)(slots)
         action = self._actions(acting, x, pol, k_act, ~slots.prefix & train)
-        memory, moved, nxt, info, term = self._advance(plan, memory, slots, action, k_step)
+        memory, moved, nxt, info, term = self._advance(plan, memory, slots, action,
+                                                       *jax.random.split(k_step, 3))
         timeout = (slots.t_seg + 1 >= self.time_limit) & ~term
         spoiled = info.seg_done & ~info.seg_success & ~timeout
         trans = {"obs": slots.obs, "next_obs": moved.obs, "vx": vx,

@@ -219,14 +219,13 @@ class Student:
                                                  membership(ids, valid, pol), rnn_state)
         return grid, extra, pol, logits, value, rnn_state
 
-    def _env_step(self, acting, plan: Plan, memory, slots, rnn_state, key):
-        k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
+    def _advance(self, plan: Plan, memory, slots, env_action, k_env, k_task, k_reset):
+        """One env step of every slot and the task layer's bookkeeping: (memory, slots after
+        the step before any reset, next slots, StepInfo, terminated). Shared by every Student
+        (the HER one too), each with its own way of choosing `env_action`."""
         n = self.cfg.num_envs
-        grid, extra, pol, logits, value, rnn_state = self._act(acting, slots, rnn_state)
-        action, logp = self.dist.sample(k_act, logits)
         obs, state, term = jax.vmap(self.domain.step)(jax.random.split(k_env, n),
-                                                       slots.env_state,
-                                                       self.dist.env_action(action))
+                                                       slots.env_state, env_action)
         moved, info = jax.vmap(self.view.after_step, in_axes=(0, 0, 0, 0, 0, None))(
             jax.random.split(k_task, n), slots, state, obs, term, plan)
         memory = self.view.remember(memory, slots, info, moved)
@@ -235,6 +234,15 @@ class Student:
         done = info.episode_done
         nxt = jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)),
                                                   f, m), fresh, moved)
+        return memory, moved, nxt, info, term
+
+    def _env_step(self, acting, plan: Plan, memory, slots, rnn_state, key):
+        k_act, k_env, k_task, k_reset = jax.random.split(key, 4)
+        grid, extra, pol, logits, value, rnn_state = self._act(acting, slots, rnn_state)
+        action, logp = self.dist.sample(k_act, logits)
+        memory, moved, nxt, info, term = self._advance(plan, memory, slots,
+                                                       self.dist.env_action(action),
+                                                       k_env, k_task, k_reset)
         # a blank memory for the next step where this segment ended or another policy acts next
         reset = info.seg_done | (jax.vmap(self.view.policy)(nxt) != pol)
         rnn_state = jnp.where(reset[:, None], 0.0, rnn_state)
@@ -242,7 +250,7 @@ class Student:
         trans = dict(grid=grid, extra=extra, policy=pol, task=task, learn=plan.trainable[task],
                      action=action, logp=logp, value=value,
                      reward=info.reward, done=info.seg_done, success=info.seg_success,
-                     episode_done=done, episode_success=info.episode_success, reset=reset,
+                     episode_done=info.episode_done, episode_success=info.episode_success, reset=reset,
                      **self._step_record(moved, term))
         return memory, nxt, rnn_state, trans
 
