@@ -85,7 +85,6 @@ def main():
     ap.add_argument("--unroll", type=int, nargs="+", default=None,
                     help="only 10 trials x 16 envs (Table 1's shape), at each of these unrolls")
     args = ap.parse_args()
-    # (trials, envs per trial, torso, shared torso): both MLPs at every CPU size
     # (trials, envs per trial, torso, shared torso, unroll): both MLPs at every CPU size
     grid = [(t, n, "mlp", shared, 1) for shared in (False, True) for t in (1, 10)
             for n in (16, 64, 256)]
@@ -118,7 +117,7 @@ def main():
     name = "student_unroll" if args.unroll else "student_throughput"
     out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
                        f"{name}_{runio.device_tag()}.json")
-    runio.write_json(out, {"benchmark": "student_throughput", "domain": "gridworld",
+    runio.write_json(out, {"benchmark": name, "domain": "gridworld",
                            "edge": "q0->q2 easy key, chain mode", "seed": 0,
                            "config": vars(args), **runio.provenance(), "rows": rows})
     print(f"wrote {out}")

@@ -250,7 +250,8 @@ class Student:
         trans = dict(grid=grid, extra=extra, policy=pol, task=task, learn=plan.trainable[task],
                      action=action, logp=logp, value=value,
                      reward=info.reward, done=info.seg_done, success=info.seg_success,
-                     episode_done=info.episode_done, episode_success=info.episode_success, reset=reset,
+                     episode_done=info.episode_done, episode_success=info.episode_success,
+                     reset=reset,
                      **self._step_record(moved, term))
         return memory, nxt, rnn_state, trans
 
