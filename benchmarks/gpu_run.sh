@@ -8,8 +8,10 @@
 # the commands write under benchmarks/results/ and every runs/*/*/table_row.json goes into one
 # archive, $OUT/results.tgz, refreshed after each command; each command runs under `timeout`
 # with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps what came before.
-# Checkpoints of table rows still running go to $OUT/checkpoints.tgz; put both archives in
-# .resume/ (ignored; name it in carry) and the next call's `--reuse` picks the rows up there.
+# Checkpoints of table rows still running go to $OUT/checkpoints.tgz.partNN, pieces of 15 MB (the
+# device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger); put
+# every returned file in .resume/ (ignored; name it in carry) and the next call's `--reuse` picks
+# the rows up there.
 #
 #   bash benchmarks/gpu_run.sh "python3 -m benchmarks.bench_student --gpu" \
 #                              "python3 -m benchmarks.bench_lsts"
@@ -32,6 +34,9 @@ fi
 rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
 # an earlier call's archives carried back in .resume/: finished rows, checkpoints of cut-off ones
 for t in .resume/*.tgz; do [ -f "$t" ] && tar -xzf "$t" -C /tmp/b; done
+if ls .resume/checkpoints.tgz.part* >/dev/null 2>&1; then
+    cat .resume/checkpoints.tgz.part* | tar -xzf - -C /tmp/b
+fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
 status=0
@@ -49,6 +54,7 @@ for cmd in "$@"; do
     (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
         | sed 's#/checkpoints/last.pkl$##' | while read -r d; do
             echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
-        | tar -czf "$out/checkpoints.tgz" -T -)
+        | tar -czf - -T - | (rm -f "$out"/checkpoints.tgz.part*;
+                            split -b 15M -d - "$out/checkpoints.tgz.part"))
 done
 exit $status
