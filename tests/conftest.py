@@ -1,5 +1,8 @@
 """Shared fixtures: the paper's gridworld objective and its domain's predicate order."""
 
+import os
+import tempfile
+
 import pytest
 
 GRID_SPEC = ("((achieve hard_key or achieve easy_key) ; achieve door_open ; achieve goal) "
@@ -15,3 +18,13 @@ def grid_spec():
 @pytest.fixture
 def grid_predicates():
     return GRID_PREDICATES
+
+
+def pytest_configure(config):
+    """One XLA compilation cache for the whole session, shared with the runs that tests start in
+    subprocesses: most of the suite's time is compiling, and many tests (and their `python -m
+    lsts_jax.run` children) build the same programs. A fresh directory per session, so a run
+    never reads another checkout's programs; compiled programs give the same numbers as
+    uncached ones, so no test's result depends on it."""
+    if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="lsts-jax-xla-")

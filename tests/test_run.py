@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from lsts_jax.config import ConfigError, parse_config
+from lsts_jax.run import main
 from lsts_jax.trainer import CurveSchedule, Run
 
 SMALL = ["--domain", "gridworld", "--map", "key_corridor", "--trials", "2", "--seed", "0",
@@ -131,10 +132,22 @@ def test_lfs_runs(tmp_path):
     (["--domain-options", "view_size"], "expected key=value, got 'view_size'"),
     (["--resume", "/nonexistent"], "--resume: /nonexistent/config.json is missing"),
 ])
-def test_bad_options_exit_2(args, fragment, tmp_path):
-    r = cli(*args, "--out", str(tmp_path / "x"), timeout=120)
+def test_bad_options_exit_2(args, fragment, tmp_path, capsys):
+    """In-process (`main`, as the command calls it), so that nine cases cost one import."""
+    try:
+        code = main([*args, "--out", str(tmp_path / "x")])
+    except SystemExit as exit_:             # argparse's own errors
+        code = exit_.code
+    assert code == 2
+    assert fragment in capsys.readouterr().err
+    assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_the_command_exits_2_with_one_sentence(tmp_path):
+    """The real command: a bad spec is one sentence (and its caret line), exit 2, no traceback."""
+    r = cli("--spec", "achieve dor_open", "--out", str(tmp_path / "x"), timeout=120)
     assert r.returncode == 2
-    assert fragment in r.stderr and "Traceback" not in r.stderr
+    assert "unknown predicate 'dor_open'" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "x" / "summary.json").exists()
 
 

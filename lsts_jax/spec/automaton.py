@@ -181,8 +181,8 @@ def compile_reward_machine(spec: Spec, props: Sequence[str]) -> RewardMachine:
 
     The subset construction handles every valuation of a subset at once: each NFA state's
     moves are a (targets x valuations) truth table, so a subset's successors under all 2**P
-    valuations are the OR of its members' tables (the search-and-rescue lattice: about 1 s
-    instead of 30 s of looping valuation by valuation)."""
+    valuations are the OR of its members' tables (the search-and-rescue lattice: 2 s
+    instead of 14 s of looping valuation by valuation)."""
     props = tuple(props)
     nfa = _nfa(spec)
     n, nv = len(nfa.delta), 2 ** len(props)
