@@ -1,6 +1,7 @@
 """Shared fixtures: the paper's gridworld objective and its domain's predicate order."""
 
 import os
+import shutil
 import tempfile
 
 import pytest
@@ -27,4 +28,10 @@ def pytest_configure(config):
     never reads another checkout's programs; compiled programs give the same numbers as
     uncached ones, so no test's result depends on it."""
     if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
-        os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="lsts-jax-xla-")
+        config._xla_cache = tempfile.mkdtemp(prefix="lsts-jax-xla-")
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = config._xla_cache
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "_xla_cache", None):
+        shutil.rmtree(config._xla_cache, ignore_errors=True)
