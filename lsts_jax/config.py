@@ -28,8 +28,9 @@ HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on
         "recurrent": "GRU units after each torso of the PPO Student's networks, for partially "
                      "observable domains (0: feed-forward); minibatches then split the envs",
         "unroll": "loop bodies per iteration of the PPO Student's scans: on a GPU each loop "
-                  "iteration costs a launch, so 8-16 may run the same numbers faster (not yet "
-                  "measured on a GPU); on a CPU it only lengthens compiling"}
+                  "iteration costs a launch, so unrolling runs the same numbers faster (16: "
+                  "1.26x at 10 trials x 16 envs on an H200, for 40 s more compile; "
+                  "docs/RESULTS.md); on a CPU it only lengthens compiling"}
 """What an option does, for `--help`, where its name and default do not say it."""
 
 
