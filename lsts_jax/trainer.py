@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import pickle
 import sys
 import time
 
@@ -24,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import runio
+from . import checkpoints, runio
 from .config import RunConfig
 from .domain import make_domain
 from .episodes import GraphView, Plan
@@ -96,7 +95,8 @@ class Run:
         self.live = list(range(cfg.trials))   # trials in the running batch, in order
         self.parked = None                     # the full carry once the batch is compacted
         self.sharding = self._sharding(cfg.trials)
-        self.carry = place(self.student.init_trials(keys, self._plans()), self.sharding)
+        self._start = (keys, self._plans())   # what the initial carry is built from
+        self.carry = place(self.student.init_trials(*self._start), self.sharding)
         self.chunk = self.student.compiled_chunk(train=True)
         self.step = 0
         self.curves: list[dict] = []
@@ -159,14 +159,19 @@ class Run:
                  "eval_curve": self.eval_curve,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
-        runio.write_bytes(self._ckpt_path(), pickle.dumps(state))
+        runio.write_bytes(self._ckpt_path(), checkpoints.encode(state, self._initial_carry()))
+
+    def _initial_carry(self):
+        """The carry every trial started from (host arrays), rebuilt from the seeds: what a
+        checkpoint is stored against (lsts_jax.checkpoints)."""
+        return jax.device_get(self.student.init_trials(*self._start))
 
     def load_checkpoint(self, run_dir: str):
         path = os.path.join(run_dir, "checkpoints", "last.pkl")
         try:
             with open(path, "rb") as f:
-                state = pickle.load(f)
-        except (OSError, pickle.UnpicklingError, EOFError) as err:
+                state = checkpoints.decode(f.read(), self._initial_carry())
+        except (OSError, ValueError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]
         self.wall_before = state.get("wall_s", 0.0)

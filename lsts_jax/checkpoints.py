@@ -1,0 +1,65 @@
+"""Checkpoint files that store a run's state as its change from the run's start.
+
+Most of a carry is still what it was at the start. On search and rescue each of the 33 edges
+has its own actor and critic, LSTS trains only the few edges its teacher reaches, and the others
+keep their initial weights and zero Adam moments. As raw arrays, ten trials are 223 MB, and the
+GPU machine returns at most 64 MiB a call, so a cut-off Table 2 could not be resumed. So each
+array is stored against the same array of the initial carry, which the run rebuilds from its
+seeds: a bit mask of the elements that changed, and only those elements. The file is zlib'd,
+which turns the mostly-constant masks into almost nothing.
+
+Restoring is exact, bit for bit. Elements are compared as unsigned integers of the same width,
+so a -0.0 stays -0.0 and a NaN stays the NaN it was, and an element counted as unchanged takes
+the initial value, which is the same bits.
+"""
+
+from __future__ import annotations
+
+import pickle
+import zlib
+
+import jax
+import numpy as np
+
+MAGIC = b"lsts-jax checkpoint v2\n"
+
+
+def _bits(x: np.ndarray) -> np.ndarray:
+    """`x` flattened and viewed as unsigned integers of its element width."""
+    x = np.ascontiguousarray(x).reshape(-1)
+    return x.view(np.dtype(f"u{x.dtype.itemsize}"))
+
+
+def _pack(x, ref) -> dict:
+    x, ref = np.asarray(x), np.asarray(ref)
+    if x.shape != ref.shape or x.dtype != ref.dtype:
+        raise ValueError(f"checkpoint: an array of {x.shape} {x.dtype} against an initial "
+                         f"{ref.shape} {ref.dtype}")
+    changed = _bits(x) != _bits(ref)
+    return {"changed": np.packbits(changed), "values": _bits(x)[changed]}
+
+
+def _unpack(ref, packed: dict) -> np.ndarray:
+    ref = np.asarray(ref)
+    out = _bits(ref).copy()
+    changed = np.unpackbits(packed["changed"], count=out.size).astype(bool)
+    out[changed] = packed["values"]
+    return out.view(ref.dtype).reshape(ref.shape)
+
+
+def encode(state: dict, initial_carry) -> bytes:
+    """The bytes of a checkpoint `state` whose "carry" is stored against `initial_carry`."""
+    packed = dict(state, carry=jax.tree.map(_pack, state["carry"], initial_carry))
+    return MAGIC + zlib.compress(pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL), 1)
+
+
+def decode(data: bytes, initial_carry) -> dict:
+    """The state that `encode` stored, its carry rebuilt on `initial_carry`."""
+    if not data.startswith(MAGIC):
+        raise ValueError("not a checkpoint of this version of lsts-jax")
+    try:
+        state = pickle.loads(zlib.decompress(data[len(MAGIC):]))
+    except (zlib.error, pickle.UnpicklingError, EOFError) as err:
+        raise ValueError(f"a damaged checkpoint ({err})") from None
+    state["carry"] = jax.tree.map(_unpack, initial_carry, state["carry"])
+    return state
