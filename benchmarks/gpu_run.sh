@@ -56,5 +56,10 @@ for cmd in "$@"; do
             echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
         | tar -czf - -T - | (rm -f "$out"/checkpoints.tgz.part*;
                             split -b 15M -d - "$out/checkpoints.tgz.part"))
+    mb=$(cat "$out"/checkpoints.tgz.part* 2>/dev/null | wc -c | awk '{print int($1 / 1e6)}')
+    if [ "$mb" -gt 60 ]; then
+        echo "=== checkpoints are $mb MB: more than a call returns (64 MiB in all);" \
+             "run fewer rows per call or they cannot resume"
+    fi
 done
 exit $status
