@@ -40,7 +40,6 @@ from dataclasses import asdict, dataclass
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 from flax import struct
 
@@ -198,8 +197,11 @@ class Student:
     # ------------------------------------------------------------------ rollout
     def check_plans(self, plans: Plan) -> None:
         """Refuse plans (a leading trial axis) that let more than `max_acting` policies act:
-        their extra policies would act with a zero network, silently."""
-        most = int(np.asarray(jax.vmap(self.view.acting)(plans)).sum(-1).max())
+        their extra policies would act with a zero network, silently. Jitted: TSCL replans
+        every step, and the eager vmap took about 5 ms, half of a teacher step's host time."""
+        if not hasattr(self, "_most_acting"):
+            self._most_acting = jax.jit(lambda p: jax.vmap(self.view.acting)(p).sum(-1).max())
+        most = int(self._most_acting(plans))
         if most > self.max_acting:
             raise RuntimeError(f"a plan lets {most} policies act, more than this method's "
                                f"max_acting={self.max_acting}")

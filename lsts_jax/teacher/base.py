@@ -59,6 +59,15 @@ def window_rate(r: ChunkResult, k: int, width: int) -> tuple[float, int]:
     return (float(r.window[k, :n].mean()) if n else 0.0), n
 
 
+def window_rates(r: ChunkResult, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """`window_rate` of every task at once (float64[K], int[K]): the same numbers, without a
+    Python loop over tasks, which on a GPU is a real share of a teacher step (120 tasks on the
+    expanded search-and-rescue spec, ten trials, every step)."""
+    n = np.minimum(r.window_count, width).astype(np.int64)
+    hits = (r.window & (np.arange(r.window.shape[1]) < n[:, None])).sum(1)
+    return np.where(n > 0, hits / np.maximum(n, 1), 0.0), n
+
+
 class Teacher:
     done: bool = False          # stop training this trial
     converged: bool = False     # reached the method's success criterion

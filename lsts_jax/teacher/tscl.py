@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rate
+from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rates
 
 VARIANTS = ("online", "window", "sampling")
 SELECTIONS = ("epsilon", "boltzmann")
@@ -60,6 +60,10 @@ class TSCLTeacher(Teacher):
         self.rates = np.zeros(self.k)             # window success rate per edge, and its size
         self.counts = np.zeros(self.k)
         self.path: list[int] = []
+        self.paths = graph.paths()
+        self.on_path = np.zeros((len(self.paths), self.k), bool)   # [path, edge]
+        for i, path in enumerate(self.paths):
+            self.on_path[i, path] = True
         self.steps = 0
         self.edge = self._choose()
 
@@ -90,7 +94,7 @@ class TSCLTeacher(Teacher):
                          self.reset_mode)
 
     def _best_path(self, paths=None) -> list[int]:
-        return max(paths or self.g.paths(), key=lambda p: float(np.prod(self.rates[p])))
+        return max(paths or self.paths, key=lambda p: float(np.prod(self.rates[p])))
 
     def eval_plan(self) -> HostPlan:
         return route_plan(self.g, self.path or self._best_path(), [], 0)
@@ -108,11 +112,12 @@ class TSCLTeacher(Teacher):
         self.scores[a] = (self.scores[a] + [x])[-self.history:]
         if self.variant == "window" and len(self.scores[a]) > 1:
             self.q[a] = np.polyfit(np.arange(len(self.scores[a])), self.scores[a], 1)[0]
-        rate_count = np.array([window_rate(r, e, self.window) for e in range(self.k)])
-        seen = rate_count[:, 1] > 0
-        self.rates[seen], self.counts[seen] = rate_count[seen, 0], rate_count[seen, 1]
+        rates, counts = window_rates(r, self.window)
+        seen = counts > 0
+        self.rates[seen], self.counts[seen] = rates[seen], counts[seen]
         learned = (self.counts >= self.window) & (self.rates >= self.eta)
-        done_paths = [p for p in self.g.paths() if learned[p].all()]
+        done = ~(self.on_path & ~learned).any(1)
+        done_paths = [self.paths[i] for i in np.flatnonzero(done)]
         if done_paths:
             self.path = self._best_path(done_paths)
             self.converged = self.done = True
