@@ -94,11 +94,17 @@ def main(table: Table, argv=None):
                          "latency-bound programs side by side)")
     ap.add_argument("--tag", default="",
                     help="suffix of the result files' names (a partial or off-default table)")
+    ap.add_argument("--threshold", type=float, default=table.threshold,
+                    help="whole-task success of the time-to-threshold figures (default "
+                         f"{table.threshold:g}; LSTS stops each edge at eta, so its whole task "
+                         "may never reach a high one: a lower one compares it at all)")
     ap.add_argument("--rows-only", action="store_true",
                     help="run (or reuse) the rows and write no table (what --jobs runs)")
     args, run_options = ap.parse_known_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be a positive integer, got {args.jobs}")
+    if not 0 < args.threshold <= 1:
+        ap.error(f"--threshold is a success rate in (0, 1], got {args.threshold:g}")
     trials, budget, edge_budget = table.small if args.small else table.full
     trials, budget = args.trials or trials, args.budget or budget
     edge_budget = args.edge_budget or edge_budget
@@ -138,7 +144,7 @@ def main(table: Table, argv=None):
     provenance = next(iter(origin.values()))
 
     mean = {n: c.mean(0) for n, c in curves.items()}
-    cross = {n: first_crossing(grid, mean[n], table.threshold) for n in names}
+    cross = {n: first_crossing(grid, mean[n], args.threshold) for n in names}
     baselines = [n for n in names if table.rows[n][0] not in ("lsts", "lsts_ct")]
     reached = [n for n in baselines if cross[n] is not None]
     best = min(reached, key=lambda n: cross[n]) if reached else None
@@ -161,15 +167,15 @@ def main(table: Table, argv=None):
     os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
-    _plot(grid, curves, figure, table.title, table.threshold)
-    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure)
+    _plot(grid, curves, figure, table.title, args.threshold)
+    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
         "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
         **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1),
         # this call's wall time: rows run side by side with --jobs, less than their sum
         "elapsed_s": round(time.perf_counter() - started, 1), "jobs": args.jobs, "rows": rows,
-        "threshold": table.threshold, "time_to_threshold": ttt, "first_crossing": cross,
+        "threshold": args.threshold, "time_to_threshold": ttt, "first_crossing": cross,
         "t_tests_at": float(grid[at]),
         "t_tests": tests, "curve_grid": grid.tolist(),
         "mean_curves": {n: v.tolist() for n, v in mean.items()}})
@@ -268,12 +274,12 @@ def _same_run(out, cfg) -> bool:
         return False
 
 
-def _markdown(table, rows, cross, ttt, tests, at, figure):
+def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
     def sci(m, sd):
         return f"({m / 1e6:.2f} +- {sd / 1e6:.2f})e6"
 
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
-             f"paper success | crosses {table.threshold:.0%} at |",
+             f"paper success | crosses {threshold:.0%} at |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         p_int, p_sd, p_succ = r["paper"] or (None, None, None)
@@ -285,7 +291,7 @@ def _markdown(table, rows, cross, ttt, tests, at, figure):
                      f"{reported} | "
                      f"{p_succ if p_succ is not None else '-'} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
-    lines += ["", f"Time to threshold ({table.threshold:.0%} whole-task success, mean curves): "
+    lines += ["", f"Time to threshold ({threshold:.0%} whole-task success, mean curves): "
               + (", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or "not reached"),
               "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", "",
               "| row | t | p |", "|---|---:|---:|"]
