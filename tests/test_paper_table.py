@@ -123,7 +123,9 @@ def test_rows_from_different_devices_are_refused(built, tmp_path):
         paper_table.main(TINY, ["--out", str(out), "--reuse", *ARGS])
 
 
-def test_unknown_row_is_one_clear_error(capsys):
+@pytest.mark.parametrize("argv, message", [(["--methods", "lfs,qrm"], "unknown row 'qrm'"),
+                                           (["--threshold", "95"], "success rate in (0, 1]")])
+def test_bad_options_are_one_clear_error(capsys, argv, message):
     with pytest.raises(SystemExit):
-        paper_table.main(TINY, ["--methods", "lfs,qrm"])
-    assert "unknown row 'qrm'" in capsys.readouterr().err
+        paper_table.main(TINY, argv)
+    assert message in capsys.readouterr().err
