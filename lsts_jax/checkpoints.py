@@ -5,8 +5,9 @@ has its own actor and critic, LSTS trains only the few edges its teacher reaches
 keep their initial weights and zero Adam moments. As raw arrays, ten trials are 223 MB, and the
 GPU machine returns at most 64 MiB a call, so a cut-off Table 2 could not be resumed. So each
 array is stored against the same array of the initial carry, which the run rebuilds from its
-seeds: a bit mask of the elements that changed, and only those elements. The file is zlib'd,
-which turns the mostly-constant masks into almost nothing.
+seeds: a bit mask of the elements that changed, and only those elements. The masks are zlib'd
+(mostly constant, they shrink to almost nothing, fast); the changed elements are not (trained
+weights do not compress, and zlib would cost about a second a checkpoint at Table 2's size).
 
 Restoring is exact, bit for bit. Elements are compared as unsigned integers of the same width,
 so a -0.0 stays -0.0 and a NaN stays the NaN it was, and an element counted as unchanged takes
@@ -36,13 +37,15 @@ def _pack(x, ref) -> dict:
         raise ValueError(f"checkpoint: an array of {x.shape} {x.dtype} against an initial "
                          f"{ref.shape} {ref.dtype}")
     changed = _bits(x) != _bits(ref)
-    return {"changed": np.packbits(changed), "values": _bits(x)[changed]}
+    return {"changed": zlib.compress(np.packbits(changed).tobytes(), 1),
+            "values": _bits(x)[changed]}
 
 
 def _unpack(ref, packed: dict) -> np.ndarray:
     ref = np.asarray(ref)
     out = _bits(ref).copy()
-    changed = np.unpackbits(packed["changed"], count=out.size).astype(bool)
+    mask = np.frombuffer(zlib.decompress(packed["changed"]), np.uint8)
+    changed = np.unpackbits(mask, count=out.size).astype(bool)
     out[changed] = packed["values"]
     return out.view(ref.dtype).reshape(ref.shape)
 
@@ -50,7 +53,7 @@ def _unpack(ref, packed: dict) -> np.ndarray:
 def encode(state: dict, initial_carry) -> bytes:
     """The bytes of a checkpoint `state` whose "carry" is stored against `initial_carry`."""
     packed = dict(state, carry=jax.tree.map(_pack, state["carry"], initial_carry))
-    return MAGIC + zlib.compress(pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL), 1)
+    return MAGIC + pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def decode(data: bytes, initial_carry) -> dict:
@@ -58,8 +61,8 @@ def decode(data: bytes, initial_carry) -> dict:
     if not data.startswith(MAGIC):
         raise ValueError("not a checkpoint of this version of lsts-jax")
     try:
-        state = pickle.loads(zlib.decompress(data[len(MAGIC):]))
-    except (zlib.error, pickle.UnpicklingError, EOFError) as err:
+        state = pickle.loads(data[len(MAGIC):])
+        state["carry"] = jax.tree.map(_unpack, initial_carry, state["carry"])
+    except (zlib.error, pickle.UnpicklingError, EOFError, ValueError, TypeError) as err:
         raise ValueError(f"a damaged checkpoint ({err})") from None
-    state["carry"] = jax.tree.map(_unpack, initial_carry, state["carry"])
     return state
