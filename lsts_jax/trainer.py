@@ -32,7 +32,7 @@ from .sharding import place, trial_sharding
 from .spec import compile_spec
 from .student.her import HERStudent
 from .student.ppo import Student
-from .teacher.base import ChunkResult, HostPlan, window_rates
+from .teacher.base import ChunkResult, HostPlan
 
 
 class CurveSchedule:
@@ -213,7 +213,7 @@ class Run:
                 if t.done:
                     continue
                 t.observe(r)
-                rates = window_rates(r, cfg.window)[0].tolist()
+                rates = r.rates.tolist()
                 rec = {"step": self.step, "trial": i, "edge": int(edges[i]),
                        "interactions": t.interactions, "success": rates,
                        "episode_success": r.episode_successes / max(r.episodes, 1.0),

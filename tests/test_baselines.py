@@ -127,6 +127,23 @@ def test_tscl_online_update_and_stop_on_a_learned_path(compiled):
         [(0, 2), (2, 3), (3, 4)]
 
 
+def test_tscl_state_leaves_out_the_paths_and_resumes(compiled):
+    g = compiled.graph
+    t = TSCLTeacher(g, 4, variant="online", epsilon=0.3)
+    for x in (0.2, 0.5):
+        t.observe(chunk(len(g.edges), t.edge, x))
+    state = t.state_dict()
+    assert not {"g", "paths", "on_path"} & set(state)       # rebuilt from the graph
+    u = TSCLTeacher(g, 99, variant="online", epsilon=0.3)
+    u.load_state_dict(state)
+    assert u.paths == t.paths and (u.on_path == t.on_path).all()
+    for x in (0.6, 0.97, 0.97):
+        a, b = chunk(len(g.edges), t.edge, x), chunk(len(g.edges), u.edge, x)
+        t.observe(a)
+        u.observe(b)
+        assert u.edge == t.edge and (u.q == t.q).all()
+
+
 def test_gsrs_potentials_grow_toward_acceptance(compiled):
     rm = compiled.reward_machine
     d = distance_potential(rm, kappa=2.0)

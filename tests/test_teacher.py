@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lsts_jax.spec import any_order, achieve, compile_spec, seq
-from lsts_jax.teacher.base import ChunkResult, window_rate, window_rates
+from lsts_jax.teacher.base import ChunkResult
 from lsts_jax.teacher.lsts import LSTSTeacher
 
 
@@ -158,13 +158,15 @@ def test_lattice_spec_discards_other_orders():
     assert ba in t.discarded          # the b-first branch can only lead to the reached node
 
 
-def test_window_rates_are_window_rate_for_every_task():
+def test_chunk_result_window_rates():
+    """Each task's rate is the mean of its first min(count, W) ring slots (all W once the ring
+    has wrapped), 0 before any outcome; the count is that number of slots."""
     rng = np.random.default_rng(3)
     k, width = 7, 20
     window = rng.random((k, width)) < 0.6
     count = np.array([0, 1, 5, 19, 20, 21, 400])
     r = ChunkResult(np.zeros(k), np.zeros(k), np.zeros(k), window, count, 0, 0, 0)
-    for w in (width, 8):
-        rates, counts = window_rates(r, w)
-        for task in range(k):
-            assert (rates[task], counts[task]) == window_rate(r, task, w)
+    for task in range(k):
+        n = min(count[task], width)
+        assert r.rate_counts[task] == n
+        assert r.rates[task] == (window[task, :n].mean() if n else 0.0)

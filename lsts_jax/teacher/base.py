@@ -8,7 +8,7 @@ fixed shapes, so the Student never recompiles.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,7 +23,11 @@ class HostPlan:
 
 @dataclass
 class ChunkResult:
-    """What one trial's teacher sees after a chunk (numpy, host side), per task (K: edges)."""
+    """What one trial's teacher sees after a chunk (numpy, host side), per task (K: edges).
+
+    `rates` and `rate_counts` are derived once here, because the trainer's log and most
+    teachers read them every step: task k's success rate over its last min(count, W) recorded
+    outcomes (0 before any) and that count, W being the ring's width (the config's window)."""
     segments: np.ndarray        # float[K]
     successes: np.ndarray       # float[K]
     return_sum: np.ndarray      # float[K]
@@ -32,6 +36,16 @@ class ChunkResult:
     episodes: float
     episode_successes: float
     steps: int                  # interactions of this chunk (all kinds)
+    rates: np.ndarray = field(init=False)        # float64[K]
+    rate_counts: np.ndarray = field(init=False)  # int64[K]
+
+    def __post_init__(self):
+        # The ring holds the last W outcomes in ring order; with fewer than W recorded, the
+        # first `count` slots are the filled ones, so one mask covers both cases.
+        n = np.minimum(self.window_count, self.window.shape[1]).astype(np.int64)
+        hits = (self.window & (np.arange(self.window.shape[1]) < n[:, None])).sum(1)
+        self.rates = np.where(n > 0, hits / np.maximum(n, 1), 0.0)
+        self.rate_counts = n
 
 
 def route_plan(graph, path: list[int], trainable: list[int], start: int) -> HostPlan:
@@ -51,21 +65,6 @@ def edge_plan(graph, route: list[int], edge: int, reset_mode: str) -> HostPlan:
     if reset_mode == "chain":
         return route_plan(graph, route + [edge], [edge], 0)
     return route_plan(graph, [edge], [edge], graph.edges[edge].src)
-
-
-def window_rate(r: ChunkResult, k: int, width: int) -> tuple[float, int]:
-    """(success rate over task k's last min(count, W) outcomes, that count)."""
-    n = int(min(r.window_count[k], width))
-    return (float(r.window[k, :n].mean()) if n else 0.0), n
-
-
-def window_rates(r: ChunkResult, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """`window_rate` of every task at once (float64[K], int[K]): the same numbers, without a
-    Python loop over tasks, which on a GPU is a real share of a teacher step (120 tasks on the
-    expanded search-and-rescue spec, ten trials, every step)."""
-    n = np.minimum(r.window_count, width).astype(np.int64)
-    hits = (r.window & (np.arange(r.window.shape[1]) < n[:, None])).sum(1)
-    return np.where(n > 0, hits / np.maximum(n, 1), 0.0), n
 
 
 class Teacher:
@@ -91,9 +90,11 @@ class Teacher:
     def summary(self) -> dict:
         return {}
 
+    derived: tuple[str, ...] = ("g",)   # rebuilt by __init__ from the config: not saved
+
     def state_dict(self) -> dict:
-        """Everything but the graph (rebuilt from the config), numpy RNG state included."""
-        d = {k: v for k, v in vars(self).items() if k not in ("g", "rng")}
+        """Everything but what `derived` names, numpy RNG state included."""
+        d = {k: v for k, v in vars(self).items() if k not in self.derived + ("rng",)}
         if hasattr(self, "rng"):
             d["rng"] = self.rng.bit_generator.state
         return d

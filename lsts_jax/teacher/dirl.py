@@ -22,7 +22,7 @@ import heapq
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan, window_rate
+from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan
 
 
 class DiRLTeacher(RouteTeacher):
@@ -95,7 +95,7 @@ class DiRLTeacher(RouteTeacher):
             return
         self.spent += int(r.steps)
         if self.phase == "train":
-            rate, n = window_rate(r, e, self.window)
+            rate, n = r.rates[e], r.rate_counts[e]
             passed = self.convergent and n >= self.window and rate >= self.eta
             if passed or self.spent >= self.edge_budget:
                 self.phase, self.seen = "eval", np.zeros(2)

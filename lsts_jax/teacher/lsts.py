@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan, window_rate
+from .base import ChunkResult, HostPlan, RouteTeacher, edge_plan, route_plan
 
 
 class LSTSTeacher(RouteTeacher):
@@ -104,7 +104,7 @@ class LSTSTeacher(RouteTeacher):
         if e < 0 or self.done:
             return
         g = r.return_sum[e] / r.segments[e] if r.segments[e] else 0.0
-        rate, n = window_rate(r, e, self.window)
+        rate = r.rates[e]
         signal = g if self.signal == "return" else rate - self.last_rate[e]
         self.q[e] = self.alpha * signal + (1 - self.alpha) * self.q[e]
         self.wins[e] += r.successes[e]
@@ -118,8 +118,7 @@ class LSTSTeacher(RouteTeacher):
                            and x not in self.learned and x not in self.discarded
                            and self.g.edges[x].src in self.route]
         for x in candidates:
-            rate_x, n_x = window_rate(r, x, self.window)
-            if n_x >= self.window and rate_x >= self.eta and (x != e or plateau):
+            if r.rate_counts[x] >= self.window and r.rates[x] >= self.eta and (x != e or plateau):
                 self._learned(x)
                 if self.done:
                     return

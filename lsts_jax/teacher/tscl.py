@@ -30,13 +30,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..spec.graph import AbstractGraph
-from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan, window_rates
+from .base import ChunkResult, HostPlan, Teacher, edge_plan, route_plan
 
 VARIANTS = ("online", "window", "sampling")
 SELECTIONS = ("epsilon", "boltzmann")
 
 
 class TSCLTeacher(Teacher):
+    derived = ("g", "paths", "on_path")   # the graph's q0 -> F paths, as lists and a matrix
+
     def __init__(self, graph: AbstractGraph, seed: int, *, variant="online", selection="epsilon",
                  alpha=0.1, epsilon=0.1, temperature=0.1, history=10, eta=0.93, window=100,
                  budget=5e7, reset_mode="chain"):
@@ -112,9 +114,8 @@ class TSCLTeacher(Teacher):
         self.scores[a] = (self.scores[a] + [x])[-self.history:]
         if self.variant == "window" and len(self.scores[a]) > 1:
             self.q[a] = np.polyfit(np.arange(len(self.scores[a])), self.scores[a], 1)[0]
-        rates, counts = window_rates(r, self.window)
-        seen = counts > 0
-        self.rates[seen], self.counts[seen] = rates[seen], counts[seen]
+        seen = r.rate_counts > 0
+        self.rates[seen], self.counts[seen] = r.rates[seen], r.rate_counts[seen]
         learned = (self.counts >= self.window) & (self.rates >= self.eta)
         done = ~(self.on_path & ~learned).any(1)
         done_paths = [self.paths[i] for i in np.flatnonzero(done)]
