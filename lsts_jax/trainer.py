@@ -97,13 +97,18 @@ class Run:
         self.sharding = self._sharding(cfg.trials)
         self._start = (keys, self._plans())   # what the initial carry is built from
         self.carry = place(self.student.init_trials(*self._start), self.sharding)
-        self.chunk = self.student.compiled_chunk(train=True)
+        self._chunks = {}                      # compiled chunks by (train, sharding)
         self.step = 0
         self.curves: list[dict] = []
         self.eval_curve: list[dict] = []       # whole-task success from S0 every eval_every
-        self._eval_chunk = None
         self._eval_steps = CurveSchedule(cfg.eval_every, cfg.eval_growth)
         self.out = cfg.out_dir
+
+    def _chunk(self, train: bool, sharding):
+        """The compiled chunk (training or evaluation) for a batch placed by `sharding`."""
+        if (train, sharding) not in self._chunks:
+            self._chunks[train, sharding] = self.student.compiled_chunk(train, sharding)
+        return self._chunks[train, sharding]
 
     def _sharding(self, num_trials: int):
         return trial_sharding(num_trials) if self.cfg.shard else None
@@ -204,7 +209,8 @@ class Run:
             if stop_after is not None and taken >= stop_after:
                 return False
             edges = [getattr(t, "edge", 0) for t in self.teachers]
-            self.carry, stats = self.chunk(self.carry, self._plans())
+            chunk = self._chunk(True, self.sharding)
+            self.carry, stats = chunk(self.carry, self._plans())
             self.step += 1
             taken += 1
             records = []
@@ -269,9 +275,7 @@ class Run:
         """`evaluate` of `trials` on their `carry` (not donated: training goes on from it
         unchanged)."""
         plan = self._plans("eval_plan", trials)   # a new plan restarts episodes from S0
-        if self._eval_chunk is None:
-            self._eval_chunk = self.student.compiled_chunk(train=False)
-        chunk = self._eval_chunk
+        chunk = self._chunk(False, self._sharding(len(trials)))
         eps, wins, steps = (np.zeros(len(trials)) for _ in range(3))
         segments, seg_wins = (np.zeros((len(trials), self.view.num_tasks))
                               for _ in range(2))

@@ -455,11 +455,16 @@ class Student:
             self._init_trials = jax.jit(go)
         return self._init_trials(keys, plans)
 
-    def compiled_chunk(self, train: bool = True):
+    def compiled_chunk(self, train: bool = True, sharding=None):
         """jit(vmap(train_chunk)) over the trial axis; one compile per (shapes, train). A
-        training chunk donates its carry; an evaluation chunk leaves it to training."""
+        training chunk donates its carry; an evaluation chunk leaves it to training. Under a
+        trial `sharding` (lsts_jax.sharding) everything enters and leaves sharded the same
+        way: left to itself XLA hands some outputs back replicated, and the next call, its
+        inputs placed differently, compiled the whole program a second time."""
+        placed = {} if sharding is None else {"in_shardings": sharding,
+                                              "out_shardings": sharding}
         return jax.jit(jax.vmap(lambda c, p: self.train_chunk(c, p, train)),
-                       donate_argnums=0 if train else ())
+                       donate_argnums=0 if train else (), **placed)
 
 
 def _first_true(mask, size):
