@@ -6,8 +6,9 @@
 # argument is one command, run from a copy of benchmarks/ outside the checkout so that
 # `lsts_jax` resolves to the installed wheel. The device returns at most 8 files, so every file
 # the commands write under benchmarks/results/ and every runs/*/*/table_row.json goes into one
-# archive, $OUT/results.tgz, refreshed after each command; each command runs under `timeout`
-# with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps what came before.
+# archive, $OUT/results.tgz, refreshed every minute and after each command; each command runs
+# under `timeout` with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps
+# what came before, and a call the device itself cuts off returns the last minute's archives.
 # Checkpoints of table rows still running go to $OUT/checkpoints.tgz.partNN, pieces of 15 MB (the
 # device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger); put
 # every returned file in .resume/ (ignored; name it in carry) and the next call's `--reuse` picks
@@ -39,23 +40,36 @@ if ls .resume/checkpoints.tgz.part* >/dev/null 2>&1; then
 fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
+
+# Gathers into $out every new result file and what --reuse needs to resume a row cut off
+# mid-run (a later call carries it in .resume/). Each archive is written under a temporary name
+# and renamed, so a call killed at its limit (whose $OUT still comes back) returns the last
+# whole archive, never a half-written one.
+collect() {
+    (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
+        \( -path 'benchmarks/results/*' -o -name table_row.json \) 2>/dev/null \
+        | tar -czf "$out/.results.tgz" -T -) && mv "$out/.results.tgz" "$out/results.tgz"
+    rm -rf "$out/.parts" && mkdir "$out/.parts"
+    (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
+        | sed 's#/checkpoints/last.pkl$##' | while read -r d; do
+            echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
+        | tar -czf - -T - | split -b 15M -d - "$out/.parts/checkpoints.tgz.part") \
+        && rm -f "$out"/checkpoints.tgz.part* && mv "$out"/.parts/* "$out"/
+    rm -rf "$out/.parts"
+}
+
 status=0
 for cmd in "$@"; do
     left=$(( deadline - $(date +%s) ))
     if [ "$left" -le 10 ]; then echo "=== no time left for: $cmd"; status=124; continue; fi
     echo "=== $cmd (at most $left s)"
     start=$(date +%s)
+    # every minute while it runs, in case the device's own limit cuts the call short
+    (while sleep 60; do collect; done) & collector=$!
     (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
+    kill "$collector" 2>/dev/null; wait "$collector" 2>/dev/null
     echo "=== took $(( $(date +%s) - start )) s (status $status)"
-    (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
-        \( -path 'benchmarks/results/*' -o -name table_row.json \) 2>/dev/null \
-        | tar -czf "$out/results.tgz" -T -)
-    # what --reuse needs to resume a row cut off mid-run (a later call carries it in .resume/)
-    (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
-        | sed 's#/checkpoints/last.pkl$##' | while read -r d; do
-            echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
-        | tar -czf - -T - | (rm -f "$out"/checkpoints.tgz.part*;
-                            split -b 15M -d - "$out/checkpoints.tgz.part"))
+    collect
     mb=$(cat "$out"/checkpoints.tgz.part* 2>/dev/null | wc -c | awk '{print int($1 / 1e6)}')
     if [ "$mb" -gt 60 ]; then
         echo "=== checkpoints are $mb MB: more than a call returns (64 MiB in all);" \
