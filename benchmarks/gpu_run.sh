@@ -58,14 +58,22 @@ collect() {
     rm -rf "$out/.parts"
 }
 
+# collect every minute until TERM. bash runs the trap only once a command under way has ended,
+# so a stop never leaves a collect half-done beside the final one; `wait` on the sleep lets
+# the trap run at once between collects.
+collect_every_minute() {
+    trap 'kill "$nap" 2>/dev/null; exit 0' TERM
+    while true; do sleep 60 & nap=$!; wait "$nap"; collect; done
+}
+
 status=0
 for cmd in "$@"; do
     left=$(( deadline - $(date +%s) ))
     if [ "$left" -le 10 ]; then echo "=== no time left for: $cmd"; status=124; continue; fi
     echo "=== $cmd (at most $left s)"
     start=$(date +%s)
-    # every minute while it runs, in case the device's own limit cuts the call short
-    (while sleep 60; do collect; done) & collector=$!
+    # while it runs, in case the device's own limit cuts the call short
+    collect_every_minute & collector=$!
     (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
     kill "$collector" 2>/dev/null; wait "$collector" 2>/dev/null
     echo "=== took $(( $(date +%s) - start )) s (status $status)"

@@ -167,9 +167,8 @@ def test_sharded_trials_match_unsharded(tmp_path):
     """Under 2 forced host devices, sharding the trial axis changes no number: 2 trials run
     sharded, and once compaction leaves 1 (which 2 devices do not divide) it runs unsharded."""
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    args = SMALL
     # both runs at once: each compiles for most of its time, on one core of its own
-    procs = {shard: subprocess.Popen([sys.executable, "-m", "lsts_jax.run", *args, "--method",
+    procs = {shard: subprocess.Popen([sys.executable, "-m", "lsts_jax.run", *SMALL, "--method",
                                       "lsts", "--budget", "6e4", "--shard", shard,
                                       "--out", str(tmp_path / shard)],
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
