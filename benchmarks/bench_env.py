@@ -17,10 +17,8 @@ atomically and prints a table.
 
 import argparse
 import datetime
-import json
 import os
 import platform
-import re
 import statistics
 import sys
 import time
@@ -30,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import jaxlib
 
+from lsts_jax import runio
 from lsts_jax.envs.gridworld import make
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -37,33 +36,41 @@ BATCH_SIZES = (1, 64, 1024, 8192)
 NUM_ACTIONS = 6
 
 
-def device_name() -> str:
-    """'cpu', or 'gpu-<model>' such as 'gpu-h100' from the device kind."""
-    dev = jax.devices()[0]
-    if dev.platform == "cpu":
-        return "cpu"
-    model = re.findall(r"\b[a-z]+\d+[a-z]*\b", dev.device_kind.lower().replace("nvidia", ""))
-    return f"{dev.platform}-{model[0] if model else 'unknown'}"
+def random_walk(env, params, actions, method="step"):
+    """``factory(n, steps) -> run(key)``, the program every env benchmark times: reset n envs,
+    then one ``lax.scan`` of T vmapped ``env.<method>`` calls on ``actions(key, n)`` (a batch of
+    uniformly random actions), the whole step output carried through the loop so that the
+    compiler can drop none of it."""
+    step = jax.vmap(getattr(env, method), (0, 0, 0, None))
+
+    def factory(n, steps):
+        def run(key):
+            key, reset_key = jax.random.split(key)
+            _, state = jax.vmap(env.reset, (0, None))(jax.random.split(reset_key, n), params)
+            shape = jax.eval_shape(lambda k: actions(k, n), key)
+            first = step(jax.random.split(key, n), state, jnp.zeros(shape.shape, shape.dtype),
+                         params)
+
+            def body(carry, _):
+                out, key = carry
+                key, k_act, k_step = jax.random.split(key, 3)
+                return (step(jax.random.split(k_step, n), out[1], actions(k_act, n), params),
+                        key), None
+
+            return jax.lax.scan(body, (first, key), None, length=steps)[0]
+
+        return run
+
+    return factory
+
+
+def discrete_actions(num_actions):
+    """``actions(key, n)`` for ``random_walk``: n actions uniform over ``num_actions``."""
+    return lambda key, n: jax.random.randint(key, (n,), 0, num_actions)
 
 
 def ours_program(n, steps):
-    env, params = make("nine_rooms")
-    step = jax.vmap(env.step, (0, 0, 0, None))
-
-    def run(key):
-        key, reset_key = jax.random.split(key)
-        obs, state = jax.vmap(env.reset, (0, None))(jax.random.split(reset_key, n), params)
-        first = step(jax.random.split(key, n), state, jnp.zeros(n, jnp.int32), params)
-
-        def body(carry, _):
-            out, key = carry
-            key, k_act, k_step = jax.random.split(key, 3)
-            actions = jax.random.randint(k_act, (n,), 0, NUM_ACTIONS)
-            return (step(jax.random.split(k_step, n), out[1], actions, params), key), None
-
-        return jax.lax.scan(body, (first, key), None, length=steps)[0]
-
-    return run
+    return random_walk(*make("nine_rooms"), discrete_actions(NUM_ACTIONS))(n, steps)
 
 
 def xminigrid_program(n, steps):
@@ -114,13 +121,6 @@ def xminigrid_version():
     return getattr(xminigrid, "__version__", "unknown"), None
 
 
-def write_json(path: Path, payload) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--batch-sizes", type=int, nargs="+", default=list(BATCH_SIZES))
@@ -136,7 +136,7 @@ def main(argv=None):
 
     xmg_version, xmg_missing = (None, "skipped (--no-xminigrid)") if args.no_xminigrid \
         else xminigrid_version()
-    device = device_name()
+    device = runio.device_tag()
     rows = []
     for n in args.batch_sizes:
         steps = max(64, min(16384, args.steps_per_repeat // n))
@@ -172,7 +172,7 @@ def main(argv=None):
         "results": rows,
     }
     out = args.out or RESULTS / f"env_throughput_{device}.json"
-    write_json(out, payload)
+    runio.write_json(str(out), payload)
 
     print(f"\nenvironment steps per second on {device} ({jax.devices()[0].device_kind}), "
           f"median of {args.repeats}")

@@ -32,9 +32,8 @@ from importlib import metadata
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 
-from benchmarks.bench_env import measure
+from benchmarks.bench_env import measure, random_walk
 from lsts_jax import runio
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -42,26 +41,15 @@ GPU_SIZES = (1, 64, 1024, 4096)
 CPU_SIZES = (1, 4)
 
 
+def uniform_actions(key, n):
+    """``actions(key, n)`` for bench_env's ``random_walk``: (dx, dy, dz, gripper) in [-1, 1]."""
+    return jax.random.uniform(key, (n, 4), minval=-1.0, maxval=1.0)
+
+
 def ours_program(n, steps):
-    from lsts_jax.envs.panda import make
+    from lsts_jax.envs.panda import make   # mujoco is an optional extra
 
-    env, params = make()
-    step = jax.vmap(env.step, (0, 0, 0, None))
-
-    def run(key):
-        key, reset_key = jax.random.split(key)
-        _, state = jax.vmap(env.reset, (0, None))(jax.random.split(reset_key, n), params)
-        first = step(jax.random.split(key, n), state, jnp.zeros((n, 4)), params)
-
-        def body(carry, _):
-            out, key = carry
-            key, k_act, k_step = jax.random.split(key, 3)
-            actions = jax.random.uniform(k_act, (n, 4), minval=-1.0, maxval=1.0)
-            return (step(jax.random.split(k_step, n), out[1], actions, params), key), None
-
-        return jax.lax.scan(body, (first, key), None, length=steps)[0]
-
-    return run
+    return random_walk(*make(), uniform_actions)(n, steps)
 
 
 def brax_pusher(n):

@@ -27,9 +27,8 @@ import sys
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 
-from benchmarks.bench_env import measure
+from benchmarks.bench_env import discrete_actions, measure, random_walk
 from lsts_jax import runio
 from lsts_jax.envs.turtlebot import make
 
@@ -41,29 +40,10 @@ VARIANTS = {"image": ("image", "step"), "image-step_env": ("image", "step_env"),
 
 
 def program(variant: str):
-    """``factory(n, steps) -> run(key)``, bench_env's program shape, for one variant."""
+    """``factory(n, steps) -> run(key)``, bench_env's random walk, for one variant."""
     observation, method = VARIANTS[variant]
     env, params = make(observation)
-
-    def factory(n, steps):
-        step = jax.vmap(getattr(env, method), (0, 0, 0, None))
-
-        def run(key):
-            key, reset_key = jax.random.split(key)
-            _, state = jax.vmap(env.reset, (0, None))(jax.random.split(reset_key, n), params)
-            first = step(jax.random.split(key, n), state, jnp.zeros(n, jnp.int32), params)
-
-            def body(carry, _):
-                out, key = carry
-                key, k_act, k_step = jax.random.split(key, 3)
-                actions = jax.random.randint(k_act, (n,), 0, env.num_actions)
-                return (step(jax.random.split(k_step, n), out[1], actions, params), key), None
-
-            return jax.lax.scan(body, (first, key), None, length=steps)[0]
-
-        return run
-
-    return factory
+    return random_walk(env, params, discrete_actions(env.num_actions), method)
 
 
 def default_sizes() -> list[int]:
