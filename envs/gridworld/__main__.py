@@ -17,6 +17,7 @@ import sys
 import jax
 import numpy as np
 
+from ..play import play as play_loop
 from .core import from_map
 from .maps import MAPS, MapError
 from .render import render_text, rollout, save_gif, save_png
@@ -42,26 +43,9 @@ def _show(env, state, labels, out):
 
 def play(env, params, key, stdin=sys.stdin, out=sys.stdout):
     """The interactive loop: one action per key, the map and labels after each."""
-    key, sub = jax.random.split(key)
-    _, state = env.reset(sub, params)
-    _show(env, state, jax.jit(env.labels)(state, params), out)
     keys = {k: env.actions.index(a) for k, a in KEYS.items() if a in env.actions}
-    print("keys: " + " ".join(f"{k}={env.actions[i]}" for k, i in keys.items()) + " q=quit",
-          file=out)
-    for line in stdin:
-        for ch in line.strip():
-            if ch == "q":
-                return
-            if ch not in keys:
-                print(f"unknown key {ch!r}", file=out)
-                continue
-            key, sub = jax.random.split(key)
-            _, state, _, terminated, truncated, info = env.step(sub, state, keys[ch], params)
-            print(f"> {env.actions[keys[ch]]}", file=out)
-            _show(env, state, info["labels"], out)
-            if terminated or truncated:
-                why = "terminated" if terminated else "time limit reached"
-                print(f"episode over ({why}); the map starts again", file=out)
+    play_loop(env, params, key, keys, lambda state, labels: _show(env, state, labels, out),
+              "the map", "terminated", stdin, out)
 
 
 def main(argv=None):

@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 from ..gridworld.render import rollout
+from ..play import play as play_loop
 from .core import ACTIONS, OBSERVATIONS, make
 from .render import (ansi_image, ego_frame, frames, render_text, save_gif, save_png, top_down,
                      upscale)
@@ -36,25 +37,10 @@ def _show(env, params, state, labels, out, colour):
 
 def play(env, params, key, stdin=sys.stdin, out=sys.stdout, colour=True):
     """The interactive loop: one action per key, the arena, camera and labels after each."""
-    key, sub = jax.random.split(key)
-    _, state = env.reset(sub, params)
-    _show(env, params, state, jax.jit(env.labels)(state, params), out, colour)
-    print("keys: " + " ".join(f"{k}={a}" for k, a in KEYS.items()) + " q=quit", file=out)
-    for line in stdin:
-        for ch in line.strip():
-            if ch == "q":
-                return
-            if ch not in KEYS:
-                print(f"unknown key {ch!r}", file=out)
-                continue
-            key, sub = jax.random.split(key)
-            action = ACTIONS.index(KEYS[ch])
-            _, state, _, terminated, truncated, info = env.step(sub, state, action, params)
-            print(f"> {KEYS[ch]}", file=out)
-            _show(env, params, state, info["labels"], out, colour)
-            if terminated or truncated:
-                why = "touched the lava" if terminated else "time limit reached"
-                print(f"episode over ({why}); the arena starts again", file=out)
+    keys = {k: ACTIONS.index(a) for k, a in KEYS.items()}
+    play_loop(env, params, key, keys,
+              lambda state, labels: _show(env, params, state, labels, out, colour),
+              "the arena", "touched the lava", stdin, out)
 
 
 def main(argv=None, stdin=sys.stdin, out=sys.stdout):
