@@ -26,7 +26,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import jaxlib
 
 from lsts_jax import runio
 from lsts_jax.envs.gridworld import make
@@ -153,11 +152,9 @@ def main(argv=None):
     payload = {
         "benchmark": "env_throughput",
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "device": device,
-        "device_kind": jax.devices()[0].device_kind,
-        "host": {"cpu_count": os.cpu_count(), "machine": platform.machine()},
-        "versions": {"python": platform.python_version(), "jax": jax.__version__,
-                     "jaxlib": jaxlib.__version__, "xminigrid": xmg_version},
+        **runio.provenance(),
+        "host_cpus": {"cpu_count": os.cpu_count(), "machine": platform.machine()},
+        "xminigrid_version": xmg_version,
         "xminigrid_unavailable": xmg_missing,
         "config": {
             "ours": "lsts_jax gridworld nine_rooms 10x10, full-grid observation, labels, "
