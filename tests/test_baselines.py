@@ -75,6 +75,53 @@ def test_dirl_settles_nodes_in_dijkstra_order(compiled):
     assert t.interactions == 5 * 4 * 1000
 
 
+def test_dirl_an_edge_that_never_succeeds_reaches_nothing(compiled):
+    """-log 0 is infinite: with both edges into q3 at zero success, no route reaches the final
+    node, and the run ends with the heap empty rather than on a path that never succeeds."""
+    g = compiled.graph
+    t = DiRLTeacher(g, edge_budget=3000, eval_segments=50, reset_mode="chain")
+    rates = {(0, 1): 0.9, (0, 2): 0.5, (1, 3): 0.0, (2, 3): 0.0}
+    while not t.done:
+        e = g.edges[t.edge]
+        finish_edge(t, rates[e.src, e.dst], steps=1000)
+    assert t.settled == [0, 1, 2] and not t.converged and t.path == []
+    assert t.summary()["p_hat"] == {"0->1": 0.9, "0->2": 0.5, "1->3": 0.0, "2->3": 0.0}
+
+
+def test_dirl_the_edge_budget_caps_an_evaluation_that_never_arrives(compiled):
+    """An evaluation whose rollouts never reach the edge's source finishes no segment; the edge
+    budget ends it (p_hat 0) instead of letting it spend the rest of the run's budget."""
+    g = compiled.graph
+    t = DiRLTeacher(g, edge_budget=3000, eval_segments=50, reset_mode="chain")
+    first = t.edge
+    for _ in range(3):
+        t.observe(chunk(len(g.edges), first, 0.0, steps=1000))
+    assert t.phase == "eval"
+    for _ in range(3):
+        assert t.edge == first
+        t.observe(chunk(len(g.edges), first, 0.0, n=0, steps=1000))
+    assert t.edge != first and t.p_hat[first] == 0.0 and t.interactions == 6000
+
+
+@pytest.mark.parametrize("capped", [None, (3, 4), (0, 1)])
+def test_dirl_c_converges_only_when_every_path_edge_passed_the_test(compiled, capped):
+    """DiRL^c's criterion is the LSTS test: an edge on the answer path that the cap stopped
+    leaves the run unconverged; a capped edge off the path (q0 -> q1 here) does not matter."""
+    g = compiled.graph
+    t = DiRLTeacher(g, edge_budget=3000, convergent=True, eval_segments=50, reset_mode="chain")
+    rates = {(0, 1): 0.9, (0, 2): 0.5, (1, 3): 0.2, (2, 3): 0.9, (3, 4): 0.95}
+    while not t.done:
+        e = g.edges[t.edge]
+        if (e.src, e.dst) == capped:
+            finish_edge(t, rates[e.src, e.dst], steps=1000)   # trains at 0 %: the cap stops it
+        else:
+            t.observe(chunk(len(g.edges), t.edge, 0.95))       # passes the test at once
+            t.observe(chunk(len(g.edges), t.edge, rates[e.src, e.dst], n=t.eval_segments))
+    assert [(g.edges[i].src, g.edges[i].dst) for i in t.path] == [(0, 2), (2, 3), (3, 4)]
+    assert t.converged == (capped != (3, 4))
+    assert t.summary()["capped"] == ([] if capped is None else [f"{capped[0]}->{capped[1]}"])
+
+
 def test_dirl_c_stops_an_edge_at_convergence_and_walks_the_parent_route(compiled):
     g = compiled.graph
     t = DiRLTeacher(g, edge_budget=1e9, convergent=True, eval_segments=50, reset_mode="chain")
@@ -194,7 +241,11 @@ def test_method_runs_end_to_end(method, options, policies, reward, tmp_path):
                                    "--eval-segments", "20", "--reset-mode", "chain", *options])
     s = run(cfg)
     assert s["method"] == method and len(s["trials"]) == 2
-    assert all(t["interactions"] >= 4e4 or t["converged"] for t in s["trials"])
+    # a trial stops at convergence or at the budget; DiRL^c also when its answer path holds an
+    # edge that the cap stopped (settled, but short of the convergence test)
+    for t in s["trials"]:
+        if t["interactions"] < 4e4 and not t["converged"]:
+            assert method == "dirl_c" and {f"{a}->{b}" for a, b in t["path"]} & set(t["capped"])
     written = json.loads((tmp_path / "summary.json").read_text())
     assert written["method"] == method
     assert (written["settings"]["edge_policies"], written["settings"]["edge_reward"]) == \
