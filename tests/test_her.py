@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from pointmass import GOAL1, GOAL2, pointmass_domain
+from lsts_jax.config import parse_config
 from lsts_jax.episodes import GraphView, Plan
 from lsts_jax.spec import compile_spec
 from lsts_jax.student.her import HERConfig, HERStudent
@@ -243,3 +244,11 @@ def test_sac_her_learns_the_point_mass():
     counted = Counted(st)
     carry, _ = counted.run(plan, chunks=20, seed=0)
     assert evaluate(counted, carry, plan)[0][0] >= 0.9
+
+
+def test_run_options_reach_the_her_config():
+    """--num-envs and --her-batches set the HER Student's envs per trial and gradient steps per
+    cycle (the pair that trades interactions per second against updates per interaction)."""
+    cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80"])
+    assert (cfg.her().num_envs, cfg.her().batches_per_cycle) == (64, 80)
+    assert parse_config([])[0].her().batches_per_cycle == HERConfig().batches_per_cycle
