@@ -24,9 +24,11 @@ def grid_predicates():
 def pytest_configure(config):
     """One XLA compilation cache for the whole session, shared with the runs that tests start in
     subprocesses: most of the suite's time is compiling, and many tests (and their `python -m
-    lsts_jax.run` children) build the same programs. A fresh directory per session, so a run
-    never reads another checkout's programs; compiled programs give the same numbers as
-    uncached ones, so no test's result depends on it."""
+    lsts_jax.run` children) build the same programs. The xdist workers inherit it from the
+    controller, which configures first; an entry one worker reads while another is still
+    writing it fails to decompress, and JAX then warns and compiles it again. A fresh directory
+    per session, so a run never reads another checkout's programs; compiled programs give the
+    same numbers as uncached ones, so no test's result depends on it."""
     if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
         config._xla_cache = tempfile.mkdtemp(prefix="lsts-jax-xla-")
         os.environ["JAX_COMPILATION_CACHE_DIR"] = config._xla_cache
