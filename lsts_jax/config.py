@@ -16,9 +16,11 @@ from typing import get_type_hints
 
 from .episodes import EDGE_POLICIES, EDGE_REWARDS, RESET_MODES
 from .spec import ANY_ORDER_FORMS
+from .student.her import HERConfig
 from .student.ppo import PPOConfig
 
 _PPO = PPOConfig()
+_HER = HERConfig()
 
 HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on reaching) or "
                        "dense (DiRL's: shaping toward the reach predicate and a sticky safety "
@@ -91,7 +93,7 @@ class RunConfig:
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # HER: gradient steps per cycle of num_envs x 50 steps (baselines' n_batches, 40 for its 38
     # parallel rollouts); more envs per trial (the GPU's cheap axis) want more of them
-    her_batches: int = 40
+    her_batches: int = _HER.batches_per_cycle
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
@@ -213,8 +215,7 @@ class RunConfig:
         from .domain import is_continuous
         return "her" if is_continuous(self.domain) else "ppo"
 
-    def her(self):
-        from .student.her import HERConfig
+    def her(self) -> HERConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window,
                          batches_per_cycle=self.her_batches)
 
