@@ -29,6 +29,10 @@ def pytest_configure(config):
     writing it fails to decompress, and JAX then warns and compiles it again. A fresh directory
     per session, so a run never reads another checkout's programs; compiled programs give the
     same numbers as uncached ones, so no test's result depends on it."""
+    # Most of the suite's time is XLA optimising programs that then run for a second or two: its
+    # LLVM passes cost more than they save here (1.5x on a typical test, measured on 2 cores).
+    # Every test compares programs compiled under the same flags, so none depends on it.
+    os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
     if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
         config._xla_cache = tempfile.mkdtemp(prefix="lsts-jax-xla-")
         os.environ["JAX_COMPILATION_CACHE_DIR"] = config._xla_cache

@@ -32,10 +32,19 @@ from lsts_jax.envs.panda.core import (
     control,
     goal_distance,
 )
+from xla import optimised
 
 # Compile the one MJX step with LLVM's expensive passes off: half the compile time on a CPU,
 # the same run time (measured for docs/PANDA.md).
 FAST_COMPILE = {"xla_llvm_disable_expensive_passes": True}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def optimised_xla():
+    """MJX's solver loop runs for seconds a step when unoptimised, longer than the optimiser
+    takes (the suite turns it off: tests/xla.py)."""
+    with optimised():
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from grid_bfs import Expander, layers, stack
+from xla import optimised
 
 from lsts_jax.domain import make_domain
 from lsts_jax.envs.gridworld import GridWorld, MapError, make, parse_map
@@ -183,7 +184,8 @@ def order_costs(world):
 
 @pytest.fixture(scope="module")
 def costs(world):
-    return order_costs(world)
+    with optimised():  # a search over 16 layouts: it runs the step for longer than it compiles
+        return order_costs(world)
 
 
 def test_four_of_the_24_orders_are_feasible(costs):
