@@ -217,26 +217,26 @@ def evaluate(counted, carry, plan, chunks=3):
     return win / np.maximum(seg, 1), wins / max(eps, 1)
 
 
+@optimised()  # 80 chunks of training: optimising pays here
 def test_ddpg_her_learns_a_chain_of_goals():
     """LSTS's use of the Student in miniature: learn `reached`, then `reached2` from where the
     frozen `reached` policy walks (chain mode), with one compiled program."""
-    with optimised():  # 80 chunks of training: optimising pays here
-        _, view, st = make("achieve reached ; achieve reached2", LEARN)
-        counted = Counted(st)
-        first = route_plan(view, {0: {0: 1.0}}, [True, False])
-        second = route_plan(view, {0: {0: 1.0}, 1: {1: 1.0}}, [False, True])
-        carry, _ = counted.run(first, chunks=40, seed=0)
-        rate, _ = evaluate(counted, jax.tree.map(jnp.copy, carry), first)
-        assert rate[0] >= 0.9
-        frozen = jax.device_get(jax.tree.map(lambda x: x[:, 0], carry.params))
-        for _ in range(40):
-            carry, stats = counted.fn(carry, stack(second))
-        assert stats.prefix_steps[0] > 0
-        for old, new in zip(jax.tree.leaves(frozen), jax.tree.leaves(carry.params)):
-            np.testing.assert_array_equal(old, np.asarray(new[:, 0]))
-        rate, whole = evaluate(counted, carry, second)
-        assert rate[1] >= 0.9 and whole >= 0.8
-        assert counted.traces == 1
+    _, view, st = make("achieve reached ; achieve reached2", LEARN)
+    counted = Counted(st)
+    first = route_plan(view, {0: {0: 1.0}}, [True, False])
+    second = route_plan(view, {0: {0: 1.0}, 1: {1: 1.0}}, [False, True])
+    carry, _ = counted.run(first, chunks=40, seed=0)
+    rate, _ = evaluate(counted, jax.tree.map(jnp.copy, carry), first)
+    assert rate[0] >= 0.9
+    frozen = jax.device_get(jax.tree.map(lambda x: x[:, 0], carry.params))
+    for _ in range(40):
+        carry, stats = counted.fn(carry, stack(second))
+    assert stats.prefix_steps[0] > 0
+    for old, new in zip(jax.tree.leaves(frozen), jax.tree.leaves(carry.params)):
+        np.testing.assert_array_equal(old, np.asarray(new[:, 0]))
+    rate, whole = evaluate(counted, carry, second)
+    assert rate[1] >= 0.9 and whole >= 0.8
+    assert counted.traces == 1
 
 
 @pytest.mark.slow
