@@ -33,6 +33,10 @@ def pytest_configure(config):
     # LLVM passes cost more than they save here (1.5x on a typical test, measured on 2 cores).
     # Every test compares programs compiled under the same flags, so none depends on it.
     os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+    # JAX caches only programs that took at least a second to compile; with the optimiser off
+    # most of the suite's programs take less, and compiling them again and again was a third of
+    # the suite's time (tests/test_baselines.py + test_run.py, serial: 562 s -> 357 s with 0).
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
         config._xla_cache = tempfile.mkdtemp(prefix="lsts-jax-xla-")
         os.environ["JAX_COMPILATION_CACHE_DIR"] = config._xla_cache
