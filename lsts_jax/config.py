@@ -184,6 +184,9 @@ class RunConfig:
         import yaml
 
         from .domain import domain_parameters
+        if self.domain != "gridworld" and self.map != RunConfig.map:
+            raise ConfigError(f"--map: only the gridworld domain takes a map (domain "
+                              f"{self.domain!r} has its own), got {self.map!r}")
         kwargs = {"map": self.map} if self.domain == "gridworld" else {}
         for item in filter(None, (x.strip() for x in self.domain_options.split(","))):
             key, sep, value = item.partition("=")

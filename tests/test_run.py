@@ -128,12 +128,14 @@ def test_lfs_runs(tmp_path):
     (["--eta", "1.5"], "--eta: must lie in [0, 1]"),
     (["--spec", "achieve dor_open"], "unknown predicate 'dor_open'"),
     (["--map", "atlantis"], "unknown gridworld map 'atlantis'"),
+    (["--domain", "search_rescue", "--map", "key_corridor"],
+     "--map: only the gridworld domain takes a map"),
     (["--domain", "turtlebot", "--domain-options", "foo=1"], "domain 'turtlebot' has no option"),
     (["--domain-options", "view_size"], "expected key=value, got 'view_size'"),
     (["--resume", "/nonexistent"], "--resume: /nonexistent/config.json is missing"),
 ])
 def test_bad_options_exit_2(args, fragment, tmp_path, capsys):
-    """In-process (`main`, as the command calls it), so that nine cases cost one import."""
+    """In-process (`main`, as the command calls it), so that the cases cost one import."""
     try:
         code = main([*args, "--out", str(tmp_path / "x")])
     except SystemExit as exit_:             # argparse's own errors
