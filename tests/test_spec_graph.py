@@ -23,7 +23,8 @@ def test_gridworld_graph_is_the_authors_dag(grid_spec):
     assert reach == {(0, 1): "hard_key & !lava", (0, 2): "easy_key & !lava",
                      (1, 3): "door_open & !lava", (2, 3): "door_open & !lava",
                      (3, 4): "goal & !lava"}
-    assert [len(e.constraints) for e in g.edges] == [1, 1, 2, 2, 2]
+    # the self-loop's !lava and the next edge's !lava meet at each seam and are kept once
+    assert [[str(c) for c in e.constraints] for e in g.edges] == [["!lava"]] * 5
     assert g.num_paths == 2 and g.paths() == [[0, 2, 4], [1, 3, 4]]
 
 
@@ -160,3 +161,9 @@ def test_pointer_rule():
 def test_reward_machine_of_unsatisfiable_spec():
     rm = compile_reward_machine(parse("achieve a & !a"), ["a"])
     assert rm.accepting == () and rm.sink == 0 and rm.num_states == 1
+
+
+def test_equal_constraints_at_a_seam_are_kept_once():
+    """[b, b] accepts what [b] does; the compiled edge keeps one, different ones stay in order."""
+    g = compile_graph(parse("(achieve a ensuring b) ; (achieve c ensuring b) ; achieve d"))
+    assert [[str(x) for x in e.constraints] for e in g.edges] == [["b"], ["b"], ["b", "true"]]
