@@ -167,3 +167,9 @@ def test_equal_constraints_at_a_seam_are_kept_once():
     """[b, b] accepts what [b] does; the compiled edge keeps one, different ones stay in order."""
     g = compile_graph(parse("(achieve a ensuring b) ; (achieve c ensuring b) ; achieve d"))
     assert [[str(x) for x in e.constraints] for e in g.edges] == [["b"], ["b"], ["b", "true"]]
+
+
+def test_a_repeated_ensuring_is_kept_once():
+    g = compile_graph(parse("((achieve a ensuring !lava) ; achieve b) ensuring !lava"))
+    assert [(str(e.reach), [str(x) for x in e.constraints]) for e in g.edges] == [
+        ("a & !lava", ["!lava"]), ("b & !lava", ["!lava"])]

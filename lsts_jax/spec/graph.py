@@ -12,8 +12,8 @@ Rules (BASELINES.md):
 * ``phi ensuring b``: the same graph with b and-ed into every reach predicate, every constraint and
   every self-loop constraint.
 * ``phi1 ; phi2``: G2's nodes but its initial one are appended; every final node f of G1 gets
-  copies of G2's initial out-edges, constraints = f's self-loop constraints + the G2 edge's (an
-  equal pair at the seam kept once: [c, c] means [c]). All
+  copies of G2's initial out-edges, constraints = f's self-loop constraints + the G2 edge's (equal
+  neighbours kept once, here and under `ensuring`: [c, c] means [c]). All
   final nodes of G1 feed one shared copy of G2 (branches re-join: a DAG, not a tree).
 * ``phi1 or phi2``: the two initial nodes merge; nothing else does.
 * ``any_order(phi_1..phi_n)``: the lattice of completed subsets. A lattice node is (S, loop): the
@@ -69,25 +69,25 @@ class _Raw:
 
 
 def _conj(a: Pred, b: Pred) -> Pred:
-    """a & b, simplified where `true` is involved (keeps compiled predicates readable)."""
+    """a & b, simplified where `true` is involved and a repeated conjunct kept once (x & x is x;
+    keeps compiled predicates readable: `ensuring !lava` twice gives `!lava`)."""
     if isinstance(a, TrueP):
         return b
     if isinstance(b, TrueP):
         return a
     parts = (a.args if isinstance(a, And) else (a,)) + (b.args if isinstance(b, And) else (b,))
-    return And(parts)
+    parts = tuple(dict.fromkeys(parts))
+    return parts[0] if len(parts) == 1 else And(parts)
 
 
-def _then(first: tuple[Pred, ...], then: tuple[Pred, ...]) -> tuple[Pred, ...]:
-    """Constraint list `first` followed by `then`, one of two equal neighbours at the seam dropped.
+def _squeeze(cs: tuple[Pred, ...]) -> tuple[Pred, ...]:
+    """The constraint list with each run of equal neighbours kept once.
 
     [c, c] accepts exactly what [c] does (a state that breaks the first c breaks the second), so
-    the merge changes no semantics; it keeps printed graphs readable (`[!lava]`, not
+    this changes no semantics; it keeps printed graphs readable (`[!lava]`, not
     `[!lava, !lava]`) and the compiled constraint tables narrow.
     """
-    if first and then and first[-1] == then[0]:
-        return first + then[1:]
-    return first + then
+    return tuple(c for i, c in enumerate(cs) if i == 0 or c != cs[i - 1])
 
 
 def _build(spec: Spec) -> _Raw:
@@ -97,8 +97,8 @@ def _build(spec: Spec) -> _Raw:
         g, b = _build(spec.spec), spec.pred
         return _Raw(g.n,
                     [Edge(e.src, e.dst, _conj(e.reach, b),
-                          tuple(_conj(c, b) for c in e.constraints)) for e in g.edges],
-                    {f: tuple(_conj(c, b) for c in cs) for f, cs in g.loops.items()})
+                          _squeeze(tuple(_conj(c, b) for c in e.constraints))) for e in g.edges],
+                    {f: _squeeze(tuple(_conj(c, b) for c in cs)) for f, cs in g.loops.items()})
     parts = [_build(p) for p in spec.parts]
     if isinstance(spec, Seq):
         g = parts[0]
@@ -124,7 +124,7 @@ def _seq(g: _Raw, h: _Raw) -> _Raw:
     m = _appended(g)
     edges = list(g.edges)
     for f, loop in g.loops.items():
-        edges += [Edge(f, m(e.dst), e.reach, _then(loop, e.constraints))
+        edges += [Edge(f, m(e.dst), e.reach, _squeeze(loop + e.constraints))
                   for e in h.edges if e.src == 0]
     edges += [Edge(m(e.src), m(e.dst), e.reach, e.constraints) for e in h.edges if e.src != 0]
     return _Raw(g.n + h.n - 1, edges, {m(f): cs for f, cs in h.loops.items()})
@@ -167,7 +167,7 @@ def _any_order(parts: list[_Raw]) -> _Raw:
 
             for e in h.edges:
                 prefix = (loop or ()) if e.src == 0 else ()
-                edges.append(Edge(m(e.src), m(e.dst), e.reach, _then(prefix, e.constraints)))
+                edges.append(Edge(m(e.src), m(e.dst), e.reach, _squeeze(prefix + e.constraints)))
     loops = {i: key[1] for key, i in ids.items() if key[0] == k_all}
     return _Raw(len(ids), edges, loops)
 
