@@ -12,8 +12,7 @@ Rules (BASELINES.md):
 * ``phi ensuring b``: the same graph with b and-ed into every reach predicate, every constraint and
   every self-loop constraint.
 * ``phi1 ; phi2``: G2's nodes but its initial one are appended; every final node f of G1 gets
-  copies of G2's initial out-edges, constraints = f's self-loop constraints + the G2 edge's (equal
-  neighbours kept once, here and under `ensuring`: [c, c] means [c]). All
+  copies of G2's initial out-edges, constraints = f's self-loop constraints + the G2 edge's. All
   final nodes of G1 feed one shared copy of G2 (branches re-join: a DAG, not a tree).
 * ``phi1 or phi2``: the two initial nodes merge; nothing else does.
 * ``any_order(phi_1..phi_n)``: the lattice of completed subsets. A lattice node is (S, loop): the
@@ -24,7 +23,8 @@ Rules (BASELINES.md):
   n!-many chains of nodes.
 
 Finally edges on no q0 -> F path are pruned (forward BFS from q0 meets backward BFS from F) and
-nodes are renumbered in topological order, so q0 = 0.
+nodes are renumbered in topological order, so q0 = 0. Each constraint list then keeps a run of
+equal neighbours once ([c, c] accepts what [c] does), so `... ensuring !lava` reads `[!lava]`.
 
 Trace acceptance (`AbstractGraph.accepts`) reads a path q0 -e1-> q1 ... -ek-> F over a trace as
 consecutive disjoint segments s_0..s_j1, s_(j1+1)..s_j2, ...: every state of a segment meets the
@@ -97,8 +97,8 @@ def _build(spec: Spec) -> _Raw:
         g, b = _build(spec.spec), spec.pred
         return _Raw(g.n,
                     [Edge(e.src, e.dst, _conj(e.reach, b),
-                          _squeeze(tuple(_conj(c, b) for c in e.constraints))) for e in g.edges],
-                    {f: _squeeze(tuple(_conj(c, b) for c in cs)) for f, cs in g.loops.items()})
+                          tuple(_conj(c, b) for c in e.constraints)) for e in g.edges],
+                    {f: tuple(_conj(c, b) for c in cs) for f, cs in g.loops.items()})
     parts = [_build(p) for p in spec.parts]
     if isinstance(spec, Seq):
         g = parts[0]
@@ -124,8 +124,7 @@ def _seq(g: _Raw, h: _Raw) -> _Raw:
     m = _appended(g)
     edges = list(g.edges)
     for f, loop in g.loops.items():
-        edges += [Edge(f, m(e.dst), e.reach, _squeeze(loop + e.constraints))
-                  for e in h.edges if e.src == 0]
+        edges += [Edge(f, m(e.dst), e.reach, loop + e.constraints) for e in h.edges if e.src == 0]
     edges += [Edge(m(e.src), m(e.dst), e.reach, e.constraints) for e in h.edges if e.src != 0]
     return _Raw(g.n + h.n - 1, edges, {m(f): cs for f, cs in h.loops.items()})
 
@@ -167,7 +166,7 @@ def _any_order(parts: list[_Raw]) -> _Raw:
 
             for e in h.edges:
                 prefix = (loop or ()) if e.src == 0 else ()
-                edges.append(Edge(m(e.src), m(e.dst), e.reach, _squeeze(prefix + e.constraints)))
+                edges.append(Edge(m(e.src), m(e.dst), e.reach, prefix + e.constraints))
     loops = {i: key[1] for key, i in ids.items() if key[0] == k_all}
     return _Raw(len(ids), edges, loops)
 
@@ -360,10 +359,10 @@ def _prune_and_number(raw: _Raw) -> AbstractGraph:
                 if indeg[e.dst] == 0:
                     heappush(ready, e.dst)
     new = {q: i for i, q in enumerate(order)}
-    edges = sorted((Edge(new[e.src], new[e.dst], e.reach, e.constraints) for e in edges),
-                   key=lambda e: (e.src, e.dst))
+    edges = sorted((Edge(new[e.src], new[e.dst], e.reach, _squeeze(e.constraints))
+                    for e in edges), key=lambda e: (e.src, e.dst))
     final = tuple(sorted(new[f] for f in raw.loops if f in keep))
-    loops = {new[f]: cs for f, cs in raw.loops.items() if f in keep}
+    loops = {new[f]: _squeeze(cs) for f, cs in raw.loops.items() if f in keep}
     return AbstractGraph(len(order), tuple(edges), final, loops)
 
 
