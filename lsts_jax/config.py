@@ -230,8 +230,13 @@ class RunConfig:
                          hidden=tuple(int(h) for h in self.hidden))
 
     def to_dict(self) -> dict:
+        """The settings as config.json records them, and `--resume` reads them back. `map`
+        only for the gridworld: the other domains have one building each, and a search and
+        rescue run's file saying `map: nine_rooms` (the field's default) would mislead."""
         d = dataclasses.asdict(self)
         d["hidden"] = list(self.hidden)
+        if self.domain != "gridworld":
+            del d["map"]
         return d
 
 

@@ -9,7 +9,7 @@ import jax
 import numpy as np
 import pytest
 
-from lsts_jax.config import ConfigError, parse_config
+from lsts_jax.config import ConfigError, RunConfig, parse_config
 from lsts_jax.run import main
 from lsts_jax.trainer import CurveSchedule, Run
 
@@ -151,6 +151,16 @@ def test_the_command_exits_2_with_one_sentence(tmp_path):
     assert r.returncode == 2
     assert "unknown predicate 'dor_open'" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_recorded_settings_name_a_map_only_for_the_gridworld():
+    """config.json (`to_dict`) names the map where there is a choice of maps, and what it
+    records builds the same configuration again (what `--resume` does)."""
+    for domain, has_map in (("gridworld", True), ("search_rescue", False)):
+        cfg, _ = parse_config(["--domain", domain, "--out", "x"])
+        d = cfg.to_dict()
+        assert ("map" in d) == has_map
+        assert RunConfig(**{**d, "hidden": tuple(d["hidden"])}) == cfg
 
 
 def test_config_files(tmp_path):
