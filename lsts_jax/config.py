@@ -239,6 +239,11 @@ class RunConfig:
             del d["map"]
         return d
 
+    @classmethod
+    def from_dict(cls, d: dict) -> RunConfig:
+        """The configuration that `to_dict` recorded as `d` (what `--resume` rebuilds)."""
+        return cls(**{**d, "hidden": tuple(d["hidden"])})
+
 
 _TYPES = get_type_hints(RunConfig)
 

@@ -23,8 +23,7 @@ def main(argv: list[str] | None = None) -> int:
                 stored = json.load(open(saved))["config"]
             except (OSError, ValueError, KeyError):
                 raise ConfigError(f"--resume: {saved} is missing or unreadable") from None
-            stored["hidden"] = tuple(stored["hidden"])
-            cfg = RunConfig(**{**stored, "out": resume}).validate()
+            cfg = RunConfig.from_dict({**stored, "out": resume}).validate()
         from .trainer import run
         summary = run(cfg, resume)
     except (ConfigError, SpecError, ValueError) as err:

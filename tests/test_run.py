@@ -160,7 +160,7 @@ def test_recorded_settings_name_a_map_only_for_the_gridworld():
         cfg, _ = parse_config(["--domain", domain, "--out", "x"])
         d = cfg.to_dict()
         assert ("map" in d) == has_map
-        assert RunConfig(**{**d, "hidden": tuple(d["hidden"])}) == cfg
+        assert RunConfig.from_dict(d) == cfg
 
 
 def test_config_files(tmp_path):
