@@ -2,7 +2,7 @@
 # Runs benchmark commands on the GPU machine (the `device` tool) from a copy of the checkout.
 #
 # The GPU image lacks gymnax (and mujoco, mujoco-mjx, brax); they travel as wheels under .whl/
-# (../shared/tools/gpu-wheels.sh fetches them; the package's own wheel goes in .whl/pkg). Each
+# (`make gpu-wheels`: benchmarks/gpu_wheels.sh, with the package's own wheel in .whl/pkg). Each
 # argument is one command, run from a copy of benchmarks/ outside the checkout so that
 # `lsts_jax` resolves to the installed wheel. The device returns at most 8 files, so every file
 # the commands write under benchmarks/results/ and every runs/*/*/table_row.json goes into one
