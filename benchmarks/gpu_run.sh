@@ -18,6 +18,15 @@
 #                              "python3 -m benchmarks.bench_lsts"
 set -u
 deadline=$(( $(date +%s) + ${GPU_DEADLINE:-570} ))
+# The commands run the wheel's code, not the carried tree's: refuse before spending the call.
+if ! ls .whl/pkg/*.whl >/dev/null 2>&1; then
+    echo "gpu_run.sh: no package wheel in .whl/pkg: run make gpu-wheels and carry .whl/pkg" >&2
+    exit 1
+fi
+if [ "$(cat .whl/pkg/SOURCE 2>/dev/null)" != "$(bash benchmarks/source_hash.sh)" ]; then
+    echo "gpu_run.sh: .whl/pkg was built from other sources than this tree's: run make gpu-wheels" >&2
+    exit 1
+fi
 # One wheel per file name: the mjx set repeats some of the gridworld set.
 WHEELS=$(ls .whl/gridbench/*.whl .whl/mjx/*.whl .whl/pkg/*.whl 2>/dev/null \
          | awk -F/ '!seen[$NF]++')

@@ -22,6 +22,7 @@ download gridbench gymnax "gymnasium<1.4" farama-notifications six cloudpickle p
 download mjx "mujoco==3.17.0" "mujoco-mjx==3.17.0" glfw pyopengl trimesh
 rm -rf .whl/pkg && mkdir -p .whl/pkg
 python3 -m pip wheel -q --no-deps . -w .whl/pkg
+bash benchmarks/source_hash.sh > .whl/pkg/SOURCE   # gpu_run.sh refuses a wheel of other sources
 rm -rf build
 ls -1 .whl/*
 du -sh .whl   # a call's carried tree must stay under 64 MiB
