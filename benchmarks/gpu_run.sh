@@ -23,7 +23,7 @@ if ! ls .whl/pkg/*.whl >/dev/null 2>&1; then
     echo "gpu_run.sh: no package wheel in .whl/pkg: run make gpu-wheels and carry .whl/pkg" >&2
     exit 1
 fi
-if [ "$(cat .whl/pkg/SOURCE 2>/dev/null)" != "$(bash benchmarks/source_hash.sh)" ]; then
+if [ "$(cat .whl/pkg/SOURCE 2>/dev/null)" != "$(bash "$(dirname "$0")/source_hash.sh")" ]; then
     echo "gpu_run.sh: .whl/pkg was built from other sources than this tree's: run make gpu-wheels" >&2
     exit 1
 fi

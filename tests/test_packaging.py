@@ -59,3 +59,25 @@ def test_installed_wheel_imports_as_lsts_jax_envs(wheel, tmp_path):
                        check=True)
     origin, no_envs = r.stdout.split()
     assert origin.startswith(str(env)) and no_envs == "True"
+
+
+def test_gpu_run_refuses_a_missing_or_stale_package_wheel(tmp_path):
+    """A GPU call runs .whl/pkg's code, not the carried tree's: gpu_run.sh stops, before it
+    installs or runs anything, when that wheel is missing or was built from other sources."""
+    def gpu_run():
+        return subprocess.run(["bash", str(ROOT / "benchmarks" / "gpu_run.sh"), "echo ran"],
+                              cwd=tmp_path, capture_output=True, text=True)
+
+    r = gpu_run()
+    assert r.returncode == 1 and "no package wheel" in r.stderr and "ran" not in r.stdout
+    (tmp_path / ".whl" / "pkg").mkdir(parents=True)
+    (tmp_path / ".whl" / "pkg" / "lsts_jax-0.1.0-py3-none-any.whl").touch()
+    (tmp_path / ".whl" / "pkg" / "SOURCE").write_text("an older checkout\n")
+    r = gpu_run()
+    assert r.returncode == 1 and "other sources" in r.stderr and "ran" not in r.stdout
+    # built from these sources: past the check, to the install (which this empty file fails)
+    (tmp_path / ".whl" / "pkg" / "SOURCE").write_text(subprocess.run(
+        ["bash", str(ROOT / "benchmarks" / "source_hash.sh")], capture_output=True, text=True,
+        check=True).stdout)
+    r = gpu_run()
+    assert "gpu_run.sh:" not in r.stderr and "ran" not in r.stdout
