@@ -325,7 +325,8 @@ def test_render_frames_or_a_clear_message(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, env=env, check=False)
     if out.returncode == 3:
-        message = out.stdout.strip()
+        # the last line: mujoco.mjx prints its own notes first (no mujoco_warp here)
+        message = out.stdout.strip().splitlines()[-1]
         assert "no OpenGL backend" in message and message.endswith(".")
         pytest.skip(message)
     assert out.returncode == 0, out.stderr[-2000:]
