@@ -8,7 +8,11 @@ b_(q, r) (r != p), and keep the edge's safety constraints in order (DiRL's point
   one length), evaluated for all formulas at once by a static loop of gathers, so one jitted
   function serves any spec and a change of spec never changes the code, only the arrays;
 * ``reach[e]`` and ``constraints[e, k]`` index the bank (``num_constraints[e]`` valid entries);
-* ``avoid[e, r]`` marks the sibling edges whose reach predicate fails edge e.
+* ``avoid[e, r]`` marks the sibling edges whose reach predicate fails edge e: every other
+  out-edge of e's source, except those whose predicate follows from e's own. Taken literally,
+  the paper's rule would fail e on such a sibling whenever e succeeds, so e could never be
+  learned; that is the case of every first edge of an `or` of sequences that begin alike (the
+  24 orders of search and rescue written out: six out-edges of q0 reach `has_extinguisher`).
 
 Values are quantitative: > 0 means true, and = min, or = max, not = negation, true = +inf.
 Boolean labels enter as +1 / -1, which makes the same program exact on booleans.
@@ -25,6 +29,7 @@ import numpy as np
 from .spec.ast import And, Atom, Not, Or, Pred, TrueP
 from .spec.errors import UnknownPredicateError
 from .spec.graph import AbstractGraph
+from .spec.semantics import implies
 
 OP_ATOM, OP_TRUE, OP_NOT, OP_AND, OP_OR, OP_COPY = range(6)
 
@@ -114,7 +119,7 @@ class SubTaskTable:
     reach: np.ndarray            # int32[E] -> bank
     constraints: np.ndarray      # int32[E, C] -> bank (padding repeats the last valid entry)
     num_constraints: np.ndarray  # int32[E]
-    avoid: np.ndarray            # bool[E, E]: avoid[e, r] = r is a sibling of e
+    avoid: np.ndarray            # bool[E, E]: avoid[e, r] = sibling r's predicate fails e
 
     @classmethod
     def build(cls, graph: AbstractGraph, props: Sequence[str]) -> SubTaskTable:
@@ -129,7 +134,8 @@ class SubTaskTable:
         cons = [[ref(c) for c in e.constraints] for e in edges]
         cons = [c + [c[-1]] * (width - len(c)) for c in cons]
         src = np.array([e.src for e in edges], np.int32)
-        avoid = (src[:, None] == src[None, :]) & ~np.eye(len(edges), dtype=bool)
+        avoid = np.array([[i != j and e.src == r.src and not implies(e.reach, r.reach)
+                           for j, r in enumerate(edges)] for i, e in enumerate(edges)], bool)
         return cls(tuple(props), FormulaBank.build(list(formulas), props), src,
                    np.array([e.dst for e in edges], np.int32), np.array(reach, np.int32),
                    np.array(cons, np.int32),

@@ -15,11 +15,11 @@ A trace is a sequence of label maps (predicate name -> bool).
 from __future__ import annotations
 
 from functools import lru_cache
-from itertools import permutations
+from itertools import permutations, product
 from typing import Mapping, Sequence
 
 from .ast import (Achieve, And, AnyOrder, Atom, Either, Ensuring, Not, Or, Pred, Seq, Spec,
-                  TrueP)
+                  TrueP, atoms_of)
 
 
 def holds(b: Pred, labels: Mapping[str, bool]) -> bool:
@@ -35,6 +35,14 @@ def holds(b: Pred, labels: Mapping[str, bool]) -> bool:
     if isinstance(b, Or):
         return any(holds(a, labels) for a in b.args)
     raise TypeError(f"not a predicate: {b!r}")
+
+
+def implies(a: Pred, b: Pred) -> bool:
+    """Whether every state that satisfies `a` satisfies `b`, over all assignments of their atoms
+    (a truth table: the predicates of a spec name a handful of atoms)."""
+    names = [x.name for x in atoms_of(And((a, b)))]
+    return all(holds(b, labels) for values in product((False, True), repeat=len(names))
+               if holds(a, labels := dict(zip(names, values))))
 
 
 def quantitative(b: Pred, values: Mapping[str, float]) -> float:
