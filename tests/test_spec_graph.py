@@ -7,7 +7,8 @@ import jax.numpy as jnp
 import pytest
 
 from lsts_jax.spec import (achieve, any_order, compile_graph, compile_reward_machine,
-                           compile_spec, either, ensuring, expand_any_order, parse, seq, to_json)
+                           compile_spec, either, ensuring, expand_any_order, parse, seq, spec_text,
+                           to_json)
 from lsts_jax.tasks import SubTaskTable, bool_values
 
 
@@ -133,6 +134,14 @@ def test_subtask_table_under_jit(grid_spec, grid_predicates):
     assert batch[0].shape == (2, 5)
 
 
+def _first_edges_that_succeed(spec: str, props: list[str], held: set[str]) -> list[str]:
+    """Reach predicates of q0's out-edges that succeed in a state where `held` are true."""
+    g = compile_graph(parse(spec))
+    t = SubTaskTable.build(g, props)
+    reach = t.edge_values(bool_values(jnp.array([p in held for p in props])))[0] > 0
+    won = (reach & ~t.avoid_hit(reach)).tolist()
+    return [str(e.reach) for e, w in zip(g.edges, won) if e.src == 0 and w]
+
 
 def test_a_sibling_whose_predicate_follows_from_the_edge_does_not_fail_it():
     """Sequences that begin alike give out-edges of q0 with one predicate. The paper's reach-avoid
@@ -140,28 +149,19 @@ def test_a_sibling_whose_predicate_follows_from_the_edge_does_not_fail_it():
     be learned; the expanded any_order of search and rescue is that case (session 21: LSTS on it
     saw no success on any of q0's 24 edges in 3e6 interactions)."""
     props = ["a", "b", "c", "d"]
-    g = compile_graph(parse("(achieve a ; achieve b) or (achieve a ; achieve c)"
-                            " or (achieve a & d ; achieve c)"))
+    spec = "(achieve a ; achieve b) or (achieve a ; achieve c) or (achieve a & d ; achieve c)"
+    g = compile_graph(parse(spec))
     t = SubTaskTable.build(g, props)
     first = [i for i, e in enumerate(g.edges) if e.src == 0]
     assert [str(g.edges[i].reach) for i in first] == ["a", "a", "a & d"]
     # a does not imply a & d, so the third edge still fails the first two; a & d implies a
     assert t.avoid[first][:, first].tolist() == [[False, False, True], [False, False, True],
                                                  [False, False, False]]
+    assert _first_edges_that_succeed(spec, props, {"a"}) == ["a", "a"]
+    assert _first_edges_that_succeed(spec, props, {"a", "d"}) == ["a & d"]
+    expanded = spec_text(expand_any_order(parse("any_order(achieve a, achieve b, achieve c)")))
+    assert _first_edges_that_succeed(expanded, ["a", "b", "c"], {"a"}) == ["a", "a"]
 
-    def succeeds(*held):
-        reach = t.edge_values(bool_values(jnp.array([p in held for p in props])))[0] > 0
-        return (reach & ~t.avoid_hit(reach))[jnp.array(first)].tolist()
-
-    assert succeeds("a") == [True, True, False]
-    assert succeeds("a", "d") == [False, False, True]
-
-    expanded = compile_graph(expand_any_order(parse("any_order(achieve a, achieve b, achieve c)")))
-    t = SubTaskTable.build(expanded, ["a", "b", "c"])
-    first = [i for i, e in enumerate(expanded.edges) if e.src == 0]
-    reach = t.edge_values(bool_values(jnp.array([True, False, False])))[0] > 0
-    won = (reach & ~t.avoid_hit(reach))[jnp.array(first)]
-    assert [str(expanded.edges[i].reach) for i, w in zip(first, won.tolist()) if w] == ["a", "a"]
 
 def test_quantitative_values_min_max_neg():
     c = compile_spec("achieve (a & !b) | c", ["a", "b", "c"])
