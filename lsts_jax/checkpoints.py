@@ -9,6 +9,13 @@ seeds: a bit mask of the elements that changed, and only those elements. The mas
 (mostly constant, they shrink to almost nothing, fast); the changed elements are not (trained
 weights do not compress, and zlib would cost about a second a checkpoint at Table 2's size).
 
+A filled replay buffer (the HER Student's) has changed everywhere, and half of it is the
+observation after each step, which is the next row's observation except where a segment ended
+(98 % of a Panda run's rows). gzip cannot find those repeats, megabytes apart, so a Student can
+name a *reference* for such leaves, computed from other leaves of the same carry
+(`Student.checkpoint_reference`): the leaf is then stored against it with the same mask and
+values, and a next_obs costs a few percent of its size.
+
 Restoring is exact, bit for bit. Elements are compared as unsigned integers of the same width,
 so a -0.0 stays -0.0 and a NaN stays the NaN it was, and an element counted as unchanged takes
 the initial value, which is the same bits.
@@ -22,7 +29,8 @@ import zlib
 import jax
 import numpy as np
 
-MAGIC = b"lsts-jax checkpoint v2\n"
+MAGIC = b"lsts-jax checkpoint v3\n"
+READABLE = (MAGIC, b"lsts-jax checkpoint v2\n")   # v2: the same without references
 
 
 def _bits(x: np.ndarray) -> np.ndarray:
@@ -50,19 +58,32 @@ def _unpack(ref, packed: dict) -> np.ndarray:
     return out.view(ref.dtype).reshape(ref.shape)
 
 
-def encode(state: dict, initial_carry) -> bytes:
-    """The bytes of a checkpoint `state` whose "carry" is stored against `initial_carry`."""
-    packed = dict(state, carry=jax.tree.map(_pack, state["carry"], initial_carry))
+def encode(state: dict, initial_carry, reference=None) -> bytes:
+    """The bytes of a checkpoint `state` whose "carry" is stored against `initial_carry`, or
+    against `reference(initial_carry, carry)`: a carry-shaped tree that may replace leaves of
+    the initial carry by arrays computed from the carry's *other* leaves, those it leaves at
+    their initial value (decoding rebuilds these first, then the reference from them)."""
+    carry = state["carry"]
+    ref = initial_carry if reference is None else reference(initial_carry, carry)
+    packed = dict(state, carry=jax.tree.map(_pack, carry, ref), referenced=reference is not None)
     return MAGIC + pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL)
 
 
-def decode(data: bytes, initial_carry) -> dict:
-    """The state that `encode` stored, its carry rebuilt on `initial_carry`."""
-    if not data.startswith(MAGIC):
+def decode(data: bytes, initial_carry, reference=None) -> dict:
+    """The state that `encode` stored, its carry rebuilt on `initial_carry` (and the
+    `reference` it was stored with)."""
+    head = next((m for m in READABLE if data.startswith(m)), None)
+    if head is None:
         raise ValueError("not a checkpoint of this version of lsts-jax")
     try:
-        state = pickle.loads(data[len(MAGIC):])
-        state["carry"] = jax.tree.map(_unpack, initial_carry, state["carry"])
+        state = pickle.loads(data[len(head):])
+        packed = state["carry"]
+        carry = jax.tree.map(_unpack, initial_carry, packed)
+        if state.pop("referenced", False):
+            if reference is None:
+                raise ValueError("it was stored against a reference that was not given")
+            carry = jax.tree.map(_unpack, reference(initial_carry, carry), packed)
+        state["carry"] = carry
     except (zlib.error, pickle.UnpicklingError, EOFError, ValueError, TypeError) as err:
         raise ValueError(f"a damaged checkpoint ({err})") from None
     return state

@@ -164,7 +164,8 @@ class Run:
                  "eval_curve": self.eval_curve,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
-        runio.write_bytes(self._ckpt_path(), checkpoints.encode(state, self._initial_carry()))
+        runio.write_bytes(self._ckpt_path(), checkpoints.encode(
+            state, self._initial_carry(), self.student.checkpoint_reference))
 
     def _initial_carry(self):
         """The carry every trial started from (host arrays), rebuilt from the seeds: what a
@@ -175,7 +176,8 @@ class Run:
         path = os.path.join(run_dir, "checkpoints", "last.pkl")
         try:
             with open(path, "rb") as f:
-                state = checkpoints.decode(f.read(), self._initial_carry())
+                state = checkpoints.decode(f.read(), self._initial_carry(),
+                                           self.student.checkpoint_reference)
         except (OSError, ValueError) as err:
             raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
         self.step, self.curves = state["step"], state["curves"]

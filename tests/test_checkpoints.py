@@ -42,6 +42,32 @@ def test_round_trip_is_bit_exact_and_small():
     assert len(data) < raw / 10                        # 1 of 33 edges changed
 
 
+def _ahead(initial, carry):
+    """`initial` with "next" replaced by `carry`'s "obs" one row ahead, as HER's replay."""
+    return dict(initial, next=np.roll(carry["obs"], -1, axis=1))
+
+
+def test_a_leaf_stored_against_a_reference_from_other_leaves():
+    """A next-observation leaf that is the next row's observation except at a few rows: exact
+    (NaN and -0.0 included), a fraction of its size, and refused without its reference."""
+    rng = np.random.default_rng(2)
+    initial = {"obs": np.zeros((2, 300, 4, 6), np.float32),
+               "next": np.zeros((2, 300, 4, 6), np.float32)}
+    obs = rng.normal(size=initial["obs"].shape).astype(np.float32)
+    obs[0, 50, 1, :2] = [np.nan, -0.0]
+    nxt = np.roll(obs, -1, axis=1)
+    nxt[:, ::25] = rng.normal(size=nxt[:, ::25].shape)   # segment ends: terminal observations
+    carry = {"obs": obs, "next": nxt}
+    data = checkpoints.encode({"carry": carry}, initial, _ahead)
+    back = checkpoints.decode(data, initial, _ahead)["carry"]
+    for name in carry:
+        assert np.array_equal(back[name].view(np.uint32), carry[name].view(np.uint32))
+    plain = checkpoints.encode({"carry": carry}, initial)
+    assert len(data) < 0.6 * len(plain)
+    with pytest.raises(ValueError, match="reference"):
+        checkpoints.decode(data, initial)
+
+
 def test_a_damaged_or_foreign_file_is_refused():
     initial = _carry(np.random.default_rng(1))
     data = checkpoints.encode({"carry": initial}, initial)

@@ -14,6 +14,7 @@ import pytest
 
 from pointmass import GOAL1, GOAL2, pointmass_domain
 from xla import optimised
+from lsts_jax import checkpoints
 from lsts_jax.config import parse_config
 from lsts_jax.episodes import GraphView, Plan
 from lsts_jax.spec import compile_spec
@@ -190,6 +191,28 @@ def test_same_seed_same_numbers(branching):
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(x, y)
     assert not np.array_equal(a[0].return_sum, c[0].return_sum)
+
+
+def test_a_checkpoint_restores_the_replay_exactly_and_small(branching):
+    """Three chunks wrap SMALL's ring of 100 rows; the carry comes back bit for bit from a
+    checkpoint that stores next_obs against the next row's obs
+    (`HERStudent.checkpoint_reference`), and that checkpoint is smaller than one without."""
+    _, view, st, counted = branching
+    plans = stack(everyone(view))
+    initial = st.init_trials(jax.random.split(jax.random.PRNGKey(4), 1), plans)
+    initial_host = jax.device_get(initial)
+    carry = jax.tree.map(jnp.copy, initial)
+    for _ in range(3):
+        carry, _ = counted.fn(carry, plans)
+    carry = jax.device_get(carry)
+    assert int(carry.replay.head[0]) > st.cfg.buffer_rows
+    data = checkpoints.encode({"carry": carry}, initial_host, st.checkpoint_reference)
+    back = checkpoints.decode(data, initial_host, st.checkpoint_reference)["carry"]
+    for x, y in zip(jax.tree.leaves(carry), jax.tree.leaves(back)):
+        assert x.dtype == y.dtype and x.shape == y.shape
+        assert np.array_equal(np.asarray(x).view(np.uint8), np.asarray(y).view(np.uint8))
+    plain = checkpoints.encode({"carry": carry}, initial_host)
+    assert len(data) < len(plain) - 0.8 * carry.replay.data["next_obs"].nbytes
 
 
 def test_changing_the_learner_never_recompiles(branching):

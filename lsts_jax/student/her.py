@@ -401,6 +401,16 @@ class HERStudent(Student):
         data = jax.tree.map(lambda a: jnp.broadcast_to(a, (s,) + a.shape), like)
         return Replay(data, jnp.full((s, n), -1, jnp.int32), jnp.int32(0))
 
+    @staticmethod
+    def checkpoint_reference(initial: HERCarry, carry: HERCarry) -> HERCarry:
+        """`initial` with the replay's next_obs / next_vx replaced by the next row's obs / vx
+        (trial-batched host carries): what a checkpoint stores them against
+        (lsts_jax.checkpoints), equal except where a segment ended or at the ring's head."""
+        data = carry.replay.data
+        ahead = {f"next_{n}": np.roll(data[n], -1, axis=1) for n in ("obs", "vx")}
+        return initial.replace(replay=initial.replay.replace(
+            data=initial.replay.data | ahead))
+
     def init(self, key, plan: Plan, params) -> HERCarry:
         """The carry of one trial around given stacked networks (leaves [K, ...])."""
         k_mem, k_env, k_run = jax.random.split(key, 3)

@@ -132,6 +132,9 @@ class Stats:
 
 
 class Student:
+    checkpoint_reference = None   # what checkpoints store leaves against, besides the run's
+                                  # start (lsts_jax.checkpoints): nothing here
+
     def __init__(self, domain, view, config: PPOConfig, max_learners: int | None = None,
                  max_acting: int | None = None):
         """`max_learners`: at most how many policies a plan trains at once (1 for LSTS);
