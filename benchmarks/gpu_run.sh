@@ -53,11 +53,18 @@ out=${OUT:-/tmp/out} && mkdir -p "$out"
 # Gathers into $out every new result file and what --reuse needs to resume a row cut off
 # mid-run (a later call carries it in .resume/). Each archive is written under a temporary name
 # and renamed, so a call killed at its limit (whose $OUT still comes back) returns the last
-# whole archive, never a half-written one.
+# whole archive, never a half-written one. A run's checkpoints stay out of results.tgz, also
+# those of a run written under benchmarks/results/ (`lsts_jax.run --out benchmarks/results/..`):
+# two Panda probes' replay buffers made it larger than the 16 MiB a returned file may be, and
+# the call lost its results (session 22).
 collect() {
     (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
-        \( -path 'benchmarks/results/*' -o -name table_row.json \) 2>/dev/null \
+        \( -path 'benchmarks/results/*' -o -name table_row.json \) \
+        -not -path '*/checkpoints/*' 2>/dev/null \
         | tar -czf "$out/.results.tgz" -T -) && mv "$out/.results.tgz" "$out/results.tgz"
+    if [ "$(wc -c < "$out/results.tgz")" -gt 16000000 ]; then
+        echo "=== results.tgz is over 16 MB: the device will not return it" >&2
+    fi
     rm -rf "$out/.parts" && mkdir "$out/.parts"
     (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
         | sed 's#/checkpoints/last.pkl$##' | while read -r d; do

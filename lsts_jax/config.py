@@ -87,13 +87,16 @@ class RunConfig:
                                       # paper's) | per_edge (one policy per edge)
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
-    # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo and
-    # her_batches) | auto: her for continuous domains (the paper's choice for Panda), else ppo
+    # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo,
+    # her_batches and her_batch_size) | auto: her for continuous domains (the paper's choice for Panda), else ppo
     student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # HER: gradient steps per cycle of num_envs x 50 steps (baselines' n_batches, 40 for its 38
     # parallel rollouts); more envs per trial (the GPU's cheap axis) want more of them
     her_batches: int = _HER.batches_per_cycle
+    # HER: samples per gradient step and learner (baselines: 256 on each of 19 MPI workers,
+    # whose gradients are averaged: 4864 a step)
+    her_batch_size: int = _HER.batch_size
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
@@ -155,7 +158,7 @@ class RunConfig:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
                      "minibatches", "window", "eval_episodes", "unroll",
-                     "eval_segments", "curve_episodes", "her_batches"):
+                     "eval_segments", "curve_episodes", "her_batches", "her_batch_size"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
         for name in ("eval_every", "checkpoint_every", "allocated", "horizon", "recurrent"):
@@ -220,7 +223,7 @@ class RunConfig:
 
     def her(self) -> HERConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window,
-                         batches_per_cycle=self.her_batches)
+                         batches_per_cycle=self.her_batches, batch_size=self.her_batch_size)
 
     def ppo(self) -> PPOConfig:
         same = ({f.name for f in fields(PPOConfig)}

@@ -272,8 +272,12 @@ def test_sac_her_learns_the_point_mass():
 
 
 def test_run_options_reach_the_her_config():
-    """--num-envs and --her-batches set the HER Student's envs per trial and gradient steps per
-    cycle (the pair that trades interactions per second against updates per interaction)."""
-    cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80"])
-    assert (cfg.her().num_envs, cfg.her().batches_per_cycle) == (64, 80)
-    assert parse_config([])[0].her().batches_per_cycle == HERConfig().batches_per_cycle
+    """--num-envs, --her-batches and --her-batch-size set the HER Student's envs per trial,
+    gradient steps per cycle and samples per step (what trades interactions per second against
+    learning per interaction)."""
+    cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80",
+                           "--her-batch-size", "1024"])
+    assert (cfg.her().num_envs, cfg.her().batches_per_cycle, cfg.her().batch_size) == (64, 80, 1024)
+    default = parse_config([])[0].her()
+    assert (default.batches_per_cycle, default.batch_size) == (HERConfig().batches_per_cycle,
+                                                               HERConfig().batch_size)
