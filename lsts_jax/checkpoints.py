@@ -82,7 +82,9 @@ def decode(data: bytes, initial_carry, reference=None) -> dict:
         if state.pop("referenced", False):
             if reference is None:
                 raise ValueError("it was stored against a reference that was not given")
-            carry = jax.tree.map(_unpack, reference(initial_carry, carry), packed)
+            ref = reference(initial_carry, carry)    # only its replaced leaves decode again
+            carry = jax.tree.map(lambda i, r, p, c: c if r is i else _unpack(r, p),
+                                 initial_carry, ref, packed, carry)
         state["carry"] = carry
     except (zlib.error, pickle.UnpicklingError, EOFError, ValueError, TypeError) as err:
         raise ValueError(f"a damaged checkpoint ({err})") from None

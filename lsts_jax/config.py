@@ -88,7 +88,8 @@ class RunConfig:
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
     # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo,
-    # her_batches and her_batch_size) | auto: her for continuous domains (the paper's choice for Panda), else ppo
+    # her_batches and her_batch_size) | auto: her for continuous domains (the paper's choice
+    # for Panda), else ppo
     student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # HER: gradient steps per cycle of num_envs x 50 steps (baselines' n_batches, 40 for its 38
