@@ -208,3 +208,13 @@ def test_key_and_door_first_is_best_by_14_steps_in_every_layout(costs):
     for by_order in costs.values():
         ranked = sorted(by_order, key=by_order.get)
         assert ranked[0] == "DEFS" and by_order[ranked[1]] - by_order["DEFS"] == 14
+
+
+def test_the_edge_probe_routes_meet_their_goals_in_order(world):
+    """benchmarks/search_rescue_edges.py starts each edge where its route ends; a route that met
+    its goals in another order would measure another edge."""
+    from benchmarks.search_rescue_edges import ROUTES, replay
+
+    env, params = world
+    for node, route in ROUTES.items():
+        assert replay(env, params, route)[1] == node

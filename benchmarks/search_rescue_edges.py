@@ -1,0 +1,143 @@
+"""Search and rescue: how often an untrained (uniform-random) policy succeeds on each edge.
+
+    python -m benchmarks.search_rescue_edges                 # 2048 episodes of 500 steps per edge
+
+LSTS trains a fresh policy per edge, so an edge's first successes come from near-random
+behaviour, and an edge whose random success rate is zero can wait for them for a long time. This
+measures that rate for the edges of the four feasible orders (docs/SEARCH_RESCUE.md) that can be
+reached by replaying hand-written action strings through the engine, in the layout as drawn:
+each edge's start is the state its source node's route ends in (the agent where the last goal
+came true), which is where a chain-mode reset puts a trained prefix. An episode follows the
+task layer's reach-avoid rule: it succeeds when the edge's goal holds first, and fails when
+another unmet goal holds first, on lava, or after ``--steps`` steps (the domain's allocation).
+Every route is checked on replay: its goals must come true in its order and nothing else.
+
+Writes ``benchmarks/results/search_rescue_edges_<device>.json`` (config, versions, device, seed)
+and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lsts_jax import runio
+from lsts_jax.domains.search_rescue import ALLOCATED
+from lsts_jax.envs.gridworld import make, parse_map
+from lsts_jax.envs.gridworld.maps import SEARCH_RESCUE
+
+RESULTS = Path(__file__).resolve().parent / "results"
+GOALS = {"D": "door_open", "E": "has_extinguisher", "F": "fire_out", "S": "survivor_saved",
+         "X": "at_exit"}
+# Action letters: L left, R right, F forward, P pickup, T toggle, X spray, V save.
+KEY, DOOR = "LFFLFP", "LFFFFLFFFFRFFFFRT"          # from the start; then to the door, open it
+EXT_FROM_DOOR = "RFFFFFFRFFFFLP"                   # from the open door to the extinguisher
+EXT_FROM_START = "FRFFLFFLFFRFFFFLP"              # from the start straight to the extinguisher
+FIRE, SURVIVOR = "LFFFFLFFFFFFLXFX", "FFFLV"       # from the extinguisher; from the fire
+EXIT = "LFFFFFFLFFRFFF"                            # from the survivor, the door open
+DOOR_FROM_SURVIVOR = "LFFFFRFFFFLFFRFFFFLFFP" "LLFFRFFFFLFFRFFFFRT"  # to the key, then the door
+# node (goals met, in order) -> the route that reaches it
+ROUTES = {"": "", "D": KEY + DOOR, "DE": KEY + DOOR + EXT_FROM_DOOR,
+          "DEF": KEY + DOOR + EXT_FROM_DOOR + FIRE,
+          "DEFS": KEY + DOOR + EXT_FROM_DOOR + FIRE + SURVIVOR,
+          "E": EXT_FROM_START, "EF": EXT_FROM_START + FIRE,
+          "EFS": EXT_FROM_START + FIRE + SURVIVOR,
+          "EFSD": EXT_FROM_START + FIRE + SURVIVOR + DOOR_FROM_SURVIVOR}
+ROUTES |= {"DEFSX": ROUTES["DEFS"] + EXIT, "EFSDX": ROUTES["EFSD"] + "FFLFFRFFF"}
+# the edges measured: (source node, goal); route lengths where a route reaches the target
+EDGES = (("", "D"), ("", "E"), ("D", "E"), ("DE", "F"), ("DEF", "S"), ("DEFS", "X"),
+         ("E", "D"), ("E", "F"), ("EF", "S"), ("EF", "D"), ("EFS", "D"), ("EFSD", "X"))
+
+
+def replay(env, params, route: str):
+    """The state after ``route`` from the reset state, checking that its goals come true in the
+    route's node order (the letters of ROUTES' key) and that no lava is touched."""
+    actions = parse_map(SEARCH_RESCUE).actions
+    code = dict(zip("LRFPTXV", (actions.index(a) for a in (
+        "left", "right", "forward", "pickup", "toggle", "spray", "save"))))
+    step = jax.jit(env.step_env)
+    _, state = env.reset(jax.random.key(0), params)
+    state = state.replace(grid=env.place(params.grid, jnp.zeros(2, jnp.int32)))  # as drawn
+    order = []
+    for a in route:
+        _, state, _, _, info = step(jax.random.key(0), state, code[a], params)
+        labels = dict(zip(env.predicate_names, np.asarray(info["labels"])))
+        assert not labels["lava"], route
+        order += [k for k, g in GOALS.items() if labels[g] and k not in order]
+    return state, "".join(order)
+
+
+def success_rate(env, params, state, node: str, goal: str, episodes: int, steps: int, key):
+    """Fraction of ``episodes`` uniform-random episodes from ``state`` that meet ``goal`` before
+    any other goal not in ``node``, lava, or the end of ``steps`` steps."""
+    names = env.predicate_names
+    target = names.index(GOALS[goal])
+    others = jnp.array([names.index(GOALS[k]) for k in "DEFS" if k not in node + goal],
+                       jnp.int32)
+    lava = names.index("lava")
+
+    def episode(key):
+        def body(carry, k):
+            s, done, won = carry
+            k_act, k_step = jax.random.split(k)
+            a = jax.random.randint(k_act, (), 0, env.num_actions)
+            _, s, _, _, info = env.step_env(k_step, s, a, params)
+            lab = info["labels"]
+            hit = lab[target] & ~jnp.any(lab[others]) & ~lab[lava]
+            won = won | (~done & hit)
+            done = done | lab[target] | jnp.any(lab[others]) | lab[lava]
+            return (s, done, won), None
+
+        return jax.lax.scan(body, (state, False, False), jax.random.split(key, steps))[0][2]
+
+    return float(jax.jit(jax.vmap(episode))(jax.random.split(key, episodes)).mean())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=2048)
+    ap.add_argument("--steps", type=int, default=ALLOCATED, help="steps per episode")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path,
+                    help="JSON path (default results/search_rescue_edges_<device>.json)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.steps < 1:
+        ap.error("--episodes and --steps must be positive")
+    env, params = make("search_rescue")
+    rows = []
+    for node, route in ROUTES.items():  # every route, also those no edge starts from
+        met = replay(env, params, route)[1]
+        assert met == node, f"route {node!r} met {met!r}"
+    for i, (node, goal) in enumerate(EDGES):
+        state = replay(env, params, ROUTES[node])[0]
+        target = ROUTES.get(node + goal)
+        rate = success_rate(env, params, state, node, goal, args.episodes, args.steps,
+                            jax.random.fold_in(jax.random.key(args.seed), i))
+        rows.append({"edge": f"{node or 'q0'} -> {node + goal}", "source": node, "goal": goal,
+                     "route_steps": len(target) - len(ROUTES[node]) if target else None,
+                     "random_success": rate})
+    device = runio.device_tag()
+    out = args.out or RESULTS / f"search_rescue_edges_{device}.json"
+    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    config = {"episodes": args.episodes, "steps": args.steps, "seed": args.seed,
+              "policy": "uniform random over the 7 actions", "layout": "as drawn",
+              "routes": ROUTES}
+    runio.write_json(str(out), {"benchmark": "search_rescue_edges", "created": created,
+                                "config": config, **runio.provenance(), "rows": rows})
+    print(f"Uniform-random success per edge, {args.episodes} episodes of {args.steps} steps "
+          f"(D door, E extinguisher, F fire, S survivor, X exit)")
+    print(f"{'edge':<16} {'route steps':>11} {'random success':>15}")
+    for r in rows:
+        steps = "-" if r["route_steps"] is None else str(r["route_steps"])
+        print(f"{r['edge']:<16} {steps:>11} {r['random_success']:>15.4f}")
+    print(f"wrote {out}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
