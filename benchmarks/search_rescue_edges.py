@@ -1,6 +1,7 @@
 """Search and rescue: how often an untrained (uniform-random) policy succeeds on each edge.
 
     python -m benchmarks.search_rescue_edges                 # 2048 episodes of 500 steps per edge
+    python -m benchmarks.search_rescue_edges --key hall      # the hall-key variant
 
 LSTS trains a fresh policy per edge, so an edge's first successes come from near-random
 behaviour, and an edge whose random success rate is zero can wait for them for a long time. This
@@ -27,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from lsts_jax import runio
-from lsts_jax.domains.search_rescue import ALLOCATED
+from lsts_jax.domains.search_rescue import ALLOCATED, KEY_MAPS
 from lsts_jax.envs.gridworld import make, parse_map
 from lsts_jax.envs.gridworld.maps import SEARCH_RESCUE
 
@@ -35,20 +36,29 @@ RESULTS = Path(__file__).resolve().parent / "results"
 GOALS = {"D": "door_open", "E": "has_extinguisher", "F": "fire_out", "S": "survivor_saved",
          "X": "at_exit"}
 # Action letters: L left, R right, F forward, P pickup, T toggle, X spray, V save.
-KEY, DOOR = "LFFLFP", "LFFFFLFFFFRFFFFRT"          # from the start; then to the door, open it
 EXT_FROM_DOOR = "RFFFFFFRFFFFLP"                   # from the open door to the extinguisher
 EXT_FROM_START = "FRFFLFFLFFRFFFFLP"              # from the start straight to the extinguisher
 FIRE, SURVIVOR = "LFFFFLFFFFFFLXFX", "FFFLV"       # from the extinguisher; from the fire
 EXIT = "LFFFFFFLFFRFFF"                            # from the survivor, the door open
-DOOR_FROM_SURVIVOR = "LFFFFRFFFFLFFRFFFFLFFP" "LLFFRFFFFLFFRFFFFRT"  # to the key, then the door
-# node (goals met, in order) -> the route that reaches it
-ROUTES = {"": "", "D": KEY + DOOR, "DE": KEY + DOOR + EXT_FROM_DOOR,
-          "DEF": KEY + DOOR + EXT_FROM_DOOR + FIRE,
-          "DEFS": KEY + DOOR + EXT_FROM_DOOR + FIRE + SURVIVOR,
-          "E": EXT_FROM_START, "EF": EXT_FROM_START + FIRE,
-          "EFS": EXT_FROM_START + FIRE + SURVIVOR,
-          "EFSD": EXT_FROM_START + FIRE + SURVIVOR + DOOR_FROM_SURVIVOR}
-ROUTES |= {"DEFSX": ROUTES["DEFS"] + EXIT, "EFSDX": ROUTES["EFSD"] + "FFLFFRFFF"}
+EXIT_FROM_DOOR = "FFLFFRFFF"                       # from the door just opened
+# per key place (the domain's `key` option): from the start to the key and the open door, and
+# from the survivor to the key and the open door
+KEY_ROUTES = {"corner": ("LFFLFP" "LFFFFLFFFFRFFFFRT",
+                         "LFFFFRFFFFLFFRFFFFLFFP" "LLFFRFFFFLFFRFFFFRT"),
+              "hall": ("FRFFLFFRFFFFP" "RT", "LFFFFLP" "RT")}
+
+
+def routes(key: str) -> dict[str, str]:
+    """Node (goals met, in order; X the exit) -> the route from the start that reaches it."""
+    door, door_from_survivor = KEY_ROUTES[key]
+    efs = EXT_FROM_START + FIRE + SURVIVOR
+    defs = door + EXT_FROM_DOOR + FIRE + SURVIVOR
+    return {"": "", "D": door, "DE": door + EXT_FROM_DOOR, "DEF": door + EXT_FROM_DOOR + FIRE,
+            "DEFS": defs, "DEFSX": defs + EXIT, "E": EXT_FROM_START, "EF": EXT_FROM_START + FIRE,
+            "EFS": efs, "EFSD": efs + door_from_survivor,
+            "EFSDX": efs + door_from_survivor + EXIT_FROM_DOOR}
+
+
 # the edges measured: (source node, goal); route lengths where a route reaches the target
 EDGES = (("", "D"), ("", "E"), ("D", "E"), ("DE", "F"), ("DEF", "S"), ("DEFS", "X"),
          ("E", "D"), ("E", "F"), ("EF", "S"), ("EF", "D"), ("EFS", "D"), ("EFSD", "X"))
@@ -56,7 +66,7 @@ EDGES = (("", "D"), ("", "E"), ("D", "E"), ("DE", "F"), ("DEF", "S"), ("DEFS", "
 
 def replay(env, params, route: str):
     """The state after ``route`` from the reset state, checking that its goals come true in the
-    route's node order (the letters of ROUTES' key) and that no lava is touched."""
+    route's node order (the letters of its key in `routes`) and that no lava is touched."""
     actions = parse_map(SEARCH_RESCUE).actions
     code = dict(zip("LRFPTXV", (actions.index(a) for a in (
         "left", "right", "forward", "pickup", "toggle", "spray", "save"))))
@@ -102,31 +112,35 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=2048)
     ap.add_argument("--steps", type=int, default=ALLOCATED, help="steps per episode")
+    ap.add_argument("--key", choices=list(KEY_MAPS), default="corner",
+                    help="where the key lies (the domain's key option)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path,
                     help="JSON path (default results/search_rescue_edges_<device>.json)")
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.steps < 1:
         ap.error("--episodes and --steps must be positive")
-    env, params = make("search_rescue")
+    env, params = make(KEY_MAPS[args.key])
+    table = routes(args.key)
     rows = []
-    for node, route in ROUTES.items():  # every route, also those no edge starts from
+    for node, route in table.items():  # every route, also those no edge starts from
         met = replay(env, params, route)[1]
         assert met == node, f"route {node!r} met {met!r}"
     for i, (node, goal) in enumerate(EDGES):
-        state = replay(env, params, ROUTES[node])[0]
-        target = ROUTES.get(node + goal)
+        state = replay(env, params, table[node])[0]
+        target = table.get(node + goal)
         rate = success_rate(env, params, state, node, goal, args.episodes, args.steps,
                             jax.random.fold_in(jax.random.key(args.seed), i))
         rows.append({"edge": f"{node or 'q0'} -> {node + goal}", "source": node, "goal": goal,
-                     "route_steps": len(target) - len(ROUTES[node]) if target else None,
+                     "route_steps": len(target) - len(table[node]) if target else None,
                      "random_success": rate})
     device = runio.device_tag()
-    out = args.out or RESULTS / f"search_rescue_edges_{device}.json"
+    suffix = "" if args.key == "corner" else f"_{args.key}_key"
+    out = args.out or RESULTS / f"search_rescue_edges{suffix}_{device}.json"
     created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     config = {"episodes": args.episodes, "steps": args.steps, "seed": args.seed,
               "policy": "uniform random over the 7 actions", "layout": "as drawn",
-              "routes": ROUTES}
+              "key": args.key, "map": KEY_MAPS[args.key], "routes": table}
     runio.write_json(str(out), {"benchmark": "search_rescue_edges", "created": created,
                                 "config": config, **runio.provenance(), "rows": rows})
     print(f"Uniform-random success per edge, {args.episodes} episodes of {args.steps} steps "

@@ -210,11 +210,34 @@ def test_key_and_door_first_is_best_by_14_steps_in_every_layout(costs):
         assert ranked[0] == "DEFS" and by_order[ranked[1]] - by_order["DEFS"] == 14
 
 
-def test_the_edge_probe_routes_meet_their_goals_in_order(world):
+@pytest.mark.parametrize("key", ["corner", "hall"])
+def test_the_edge_probe_routes_meet_their_goals_in_order(key):
     """benchmarks/search_rescue_edges.py starts each edge where its route ends; a route that met
     its goals in another order would measure another edge."""
-    from benchmarks.search_rescue_edges import ROUTES, replay
+    from benchmarks.search_rescue_edges import KEY_MAPS, replay, routes
 
-    env, params = world
-    for node, route in ROUTES.items():
+    env, params = make(KEY_MAPS[key])
+    for node, route in routes(key).items():
         assert replay(env, params, route)[1] == node
+
+
+def test_the_hall_key_variant_allows_the_same_orders_at_other_costs():
+    """`--domain-options key=hall`: the key beside the door. The building still imposes E before
+    F before S, and the door may come anywhere; the key no longer sends the agent to the far
+    corner, so every order is shorter and the best one now takes the extinguisher first."""
+    world = make("search_rescue_hall_key")
+    with optimised():
+        costs = order_costs(world)
+    assert len(costs) == 16
+    for by_order in costs.values():
+        assert set(by_order) == {"DEFS", "EDFS", "EFDS", "EFSD"}
+        ranked = sorted(by_order, key=by_order.get)
+        assert ranked[:2] == ["EFSD", "EDFS"] and by_order["EDFS"] - by_order["EFSD"] == 1
+    assert costs[0, 0] == {"EFSD": 56, "EDFS": 57, "EFDS": 62, "DEFS": 64}
+
+
+def test_the_key_option_picks_the_map_and_refuses_others():
+    assert make_domain("search_rescue", key="hall").notes["map"] == "search_rescue_hall_key"
+    assert make_domain("search_rescue").notes["map"] == "search_rescue"
+    with pytest.raises(ValueError, match="key must be one of corner, hall"):
+        make_domain("search_rescue", key="door")

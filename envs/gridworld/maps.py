@@ -383,4 +383,15 @@ predicate lava on lava
 max_steps 500
 """
 
-MAPS = {"nine_rooms": NINE_ROOMS, "key_corridor": KEY_CORRIDOR, "search_rescue": SEARCH_RESCUE}
+# The same building with the key in the hallway, beside the locked door (10, 6), instead of the
+# south-west room's far corner. There, once the extinguisher is in hand, no door edge of the
+# spec's lattice has a single success under random actions (benchmarks/search_rescue_edges.py),
+# and LSTS never learned one on the CPU; here the key lies on the way from every room to the
+# door (docs/SEARCH_RESCUE.md, "The hall-key variant"). Derived from SEARCH_RESCUE so that the
+# two differ in the key alone.
+SEARCH_RESCUE_HALL_KEY = (SEARCH_RESCUE.replace("#K....#....G#", "#.....#....G#")
+                          .replace("#...........#", "#.........K.#")
+                          .replace("K@1,11 name=key", "K@10,6 name=key"))
+
+MAPS = {"nine_rooms": NINE_ROOMS, "key_corridor": KEY_CORRIDOR, "search_rescue": SEARCH_RESCUE,
+        "search_rescue_hall_key": SEARCH_RESCUE_HALL_KEY}

@@ -25,11 +25,20 @@ SEARCH_RESCUE_SPEC = ("(any_order(achieve door_open, achieve has_extinguisher, a
                       "achieve survivor_saved) ; achieve at_exit) ensuring !lava")
 
 
+# `key` option -> map: the key in the south-west room's corner (the default, every figure so far)
+# or in the hallway beside the door (`--domain-options key=hall`), where the door edges after
+# the extinguisher can be explored (docs/SEARCH_RESCUE.md, "The hall-key variant").
+KEY_MAPS = {"corner": "search_rescue", "hall": "search_rescue_hall_key"}
+
+
 @register("search_rescue")
-def search_rescue(view_size: int = 0) -> Domain:
-    """The search-and-rescue building with its default spec (view_size > 0: egocentric view)."""
-    env, params = make_grid("search_rescue", view_size=view_size)
+def search_rescue(view_size: int = 0, key: str = "corner") -> Domain:
+    """The search-and-rescue building with its default spec (view_size > 0: egocentric view;
+    key: where the key lies, one of KEY_MAPS)."""
+    if key not in KEY_MAPS:
+        raise ValueError(f"search_rescue: key must be one of {', '.join(KEY_MAPS)}, got {key!r}")
+    env, params = make_grid(KEY_MAPS[key], view_size=view_size)
     return Domain("search_rescue", env, params, tuple(env.predicate_names), SEARCH_RESCUE_SPEC,
                   env.num_actions, features_for(params, view_size),
-                  notes={"map": "search_rescue", "view_size": view_size,
+                  notes={"map": KEY_MAPS[key], "view_size": view_size,
                          "allocated": ALLOCATED})
