@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 from pathlib import Path
 
 import jax
@@ -29,7 +30,7 @@ import numpy as np
 
 from lsts_jax import runio
 from lsts_jax.domains.search_rescue import ALLOCATED, KEY_MAPS
-from lsts_jax.envs.gridworld import make, parse_map
+from lsts_jax.envs.gridworld import GridWorld, make, parse_map
 from lsts_jax.envs.gridworld.maps import SEARCH_RESCUE
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -64,32 +65,33 @@ EDGES = (("", "D"), ("", "E"), ("D", "E"), ("DE", "F"), ("DEF", "S"), ("DEFS", "
          ("E", "D"), ("E", "F"), ("EF", "S"), ("EF", "D"), ("EFS", "D"), ("EFSD", "X"))
 
 
+_ACTIONS = parse_map(SEARCH_RESCUE).actions
+CODE = {c: _ACTIONS.index(a) for c, a in zip("LRFPTXV", (
+    "left", "right", "forward", "pickup", "toggle", "spray", "save"))}
+# envs compare by value, so every map's replays and every edge's episodes share one compile each
+_step = jax.jit(GridWorld.step_env, static_argnums=0)
+_place = jax.jit(GridWorld.place, static_argnums=0)
+
+
 def replay(env, params, route: str):
     """The state after ``route`` from the reset state, checking that its goals come true in the
     route's node order (the letters of its key in `routes`) and that no lava is touched."""
-    actions = parse_map(SEARCH_RESCUE).actions
-    code = dict(zip("LRFPTXV", (actions.index(a) for a in (
-        "left", "right", "forward", "pickup", "toggle", "spray", "save"))))
-    step = jax.jit(env.step_env)
     _, state = env.reset(jax.random.key(0), params)
-    state = state.replace(grid=env.place(params.grid, jnp.zeros(2, jnp.int32)))  # as drawn
+    state = state.replace(grid=_place(env, params.grid, jnp.zeros(2, jnp.int32)))  # as drawn
     order = []
     for a in route:
-        _, state, _, _, info = step(jax.random.key(0), state, code[a], params)
+        _, state, _, _, info = _step(env, jax.random.key(0), state, CODE[a], params)
         labels = dict(zip(env.predicate_names, np.asarray(info["labels"])))
         assert not labels["lava"], route
         order += [k for k, g in GOALS.items() if labels[g] and k not in order]
     return state, "".join(order)
 
 
-def success_rate(env, params, state, node: str, goal: str, episodes: int, steps: int, key):
-    """Fraction of ``episodes`` uniform-random episodes from ``state`` that meet ``goal`` before
-    any other goal not in ``node``, lava, or the end of ``steps`` steps."""
-    names = env.predicate_names
-    target = names.index(GOALS[goal])
-    others = jnp.array([names.index(GOALS[k]) for k in "DEFS" if k not in node + goal],
-                       jnp.int32)
-    lava = names.index("lava")
+@functools.partial(jax.jit, static_argnums=(0, 6))
+def _successes(env, params, state, target, others, keys, steps):
+    """Per key, whether a uniform-random episode of ``steps`` steps from ``state`` meets label
+    ``target`` before any label in the mask ``others``, lava, or the end."""
+    lava = env.predicate_names.index("lava")
 
     def episode(key):
         def body(carry, k):
@@ -98,14 +100,24 @@ def success_rate(env, params, state, node: str, goal: str, episodes: int, steps:
             a = jax.random.randint(k_act, (), 0, env.num_actions)
             _, s, _, _, info = env.step_env(k_step, s, a, params)
             lab = info["labels"]
-            hit = lab[target] & ~jnp.any(lab[others]) & ~lab[lava]
-            won = won | (~done & hit)
-            done = done | lab[target] | jnp.any(lab[others]) | lab[lava]
-            return (s, done, won), None
+            failed = jnp.any(lab & others) | lab[lava]
+            won = won | (~done & lab[target] & ~failed)
+            return (s, done | lab[target] | failed, won), None
 
         return jax.lax.scan(body, (state, False, False), jax.random.split(key, steps))[0][2]
 
-    return float(jax.jit(jax.vmap(episode))(jax.random.split(key, episodes)).mean())
+    return jax.vmap(episode)(keys)
+
+
+def success_rate(env, params, state, node: str, goal: str, episodes: int, steps: int, key):
+    """Fraction of ``episodes`` uniform-random episodes from ``state`` that meet ``goal`` before
+    any other goal not in ``node``, lava, or the end of ``steps`` steps."""
+    names = env.predicate_names
+    others = np.zeros(len(names), bool)
+    others[[names.index(GOALS[k]) for k in "DEFS" if k not in node + goal]] = True
+    won = _successes(env, params, state, names.index(GOALS[goal]), jnp.asarray(others),
+                     jax.random.split(key, episodes), steps)
+    return float(won.mean())
 
 
 def main(argv=None):
@@ -122,12 +134,13 @@ def main(argv=None):
         ap.error("--episodes and --steps must be positive")
     env, params = make(KEY_MAPS[args.key])
     table = routes(args.key)
-    rows = []
+    states = {}
     for node, route in table.items():  # every route, also those no edge starts from
-        met = replay(env, params, route)[1]
+        states[node], met = replay(env, params, route)
         assert met == node, f"route {node!r} met {met!r}"
+    rows = []
     for i, (node, goal) in enumerate(EDGES):
-        state = replay(env, params, table[node])[0]
+        state = states[node]
         target = table.get(node + goal)
         rate = success_rate(env, params, state, node, goal, args.episodes, args.steps,
                             jax.random.fold_in(jax.random.key(args.seed), i))
