@@ -130,6 +130,26 @@ def test_home_frame_matches_mujoco(env):
     assert 0.1 < lay.home_pos[2] < 0.5
 
 
+def test_the_low_start_is_home_lowered_to_its_height(env):
+    """The `low` keyframe holds home's end-effector x, y and orientation at STARTS' 0.10 m, and
+    its frame is C MuJoCo's there; a start that is not a keyframe is one sentence."""
+    from lsts_jax.envs.panda.model import STARTS
+
+    low = PandaPush(start="low")
+    lay, home = low.layout, env.layout
+    frame = c_frame(low, c_data(low, lay.home_qpos))
+    np.testing.assert_allclose(lay.home_pos, frame.pos)
+    np.testing.assert_allclose(lay.home_jacp, frame.jacp)
+    np.testing.assert_allclose(lay.home_pos[:2], home.home_pos[:2], atol=2e-3)
+    np.testing.assert_allclose(lay.home_rot, home.home_rot, atol=2e-3)
+    assert abs(lay.home_pos[2] - STARTS["low"]) < 5e-3
+    assert abs(home.home_pos[2] - STARTS["home"]) < 5e-3
+    np.testing.assert_array_equal(lay.home_qpos[lay.cube_qpos], home.home_qpos[home.cube_qpos])
+    assert low != env and low == PandaPush(start="low")  # the start is part of the compile key
+    with pytest.raises(ValueError, match="start must be one of home, low, got 'mid'"):
+        PandaPush(start="mid")
+
+
 # -- reset -----------------------------------------------------------------------------------
 
 def test_reset_layouts(env, reset):

@@ -162,5 +162,9 @@
   <keyframe>
     <key name="home" qpos="0 -0.3 0 -2.4 0 2.1 0.785  0.04 0.04
                             0.5 -0.1 0.02 1 0 0 0  0.5 0.1 0.02 1 0 0 0"/>
+    <!-- the same end-effector x, y and orientation 0.10 m above the table (8 cm above a cube's
+         centre, about FetchPush's start), found by the project's IK from home -->
+    <key name="low" qpos="0 0.1827 0 -2.575 0 2.7571 0.785  0.04 0.04
+                           0.5 -0.1 0.02 1 0 0 0  0.5 0.1 0.02 1 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -36,7 +36,8 @@ effector within 5 cm of the pushing spot behind cube i, the point 5 cm behind th
 on the line from its goal through it (at the cube's centre height), where the fingers touch the
 cube's far side from the goal.
 
-Reset: the arm at the ``home`` keyframe (gripper open), the two cubes (random yaw) and the two
+Reset: the arm at the ``start`` keyframe (gripper open; ``home``, the end effector 0.33 m above
+the table, or ``low``, 0.10 m: :data:`.model.STARTS`), the two cubes (random yaw) and the two
 goals drawn uniformly in the table region :data:`REGION_LOW` .. :data:`REGION_HIGH`, all four
 points pairwise at least 8 cm apart (the first valid one of 16 candidate draws).
 """
@@ -51,7 +52,7 @@ from gymnax.environments import environment, spaces
 from mujoco import mjx
 
 from .ik import IKGains, joint_targets
-from .model import Layout, load_model
+from .model import STARTS, Layout, load_model
 
 PREDICATES = ("p1", "p2", "near1", "near2")
 CUBE_HALF = 0.02            # cube half size (m): resting cubes' centres are this high
@@ -112,13 +113,18 @@ class PandaParams:
 
 
 class PandaPush(environment.Environment):
-    """The push-two-cubes task; ``substeps`` physics steps per control step."""
+    """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
+    keyframe every reset puts the arm in."""
 
-    def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None):
+    def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None,
+                 start: str = "home"):
         super().__init__()
+        if start not in STARTS:
+            raise ValueError(f"panda: start must be one of {', '.join(STARTS)}, got {start!r}")
         self.substeps, self.max_steps, self.gains = substeps, max_steps, gains or IKGains()
+        self.start = start
         self.mj_model = load_model()
-        self.layout = Layout.from_model(self.mj_model)
+        self.layout = Layout.from_model(self.mj_model, start)
         self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
         self.predicate_names = PREDICATES
 
@@ -131,7 +137,7 @@ class PandaPush(environment.Environment):
         return hash(self._key())
 
     def _key(self):
-        return self.substeps, self.max_steps, self.gains
+        return self.substeps, self.max_steps, self.gains, self.start
 
     @property
     def name(self) -> str:
@@ -260,7 +266,7 @@ def _draw_layout(key):
     return chosen[:2], chosen[2:]
 
 
-def make(substeps: int = 8, max_steps: int = 100):
-    """(env, params) of the push-two-cubes task."""
-    env = PandaPush(substeps=substeps, max_steps=max_steps)
+def make(substeps: int = 8, max_steps: int = 100, start: str = "home"):
+    """(env, params) of the push-two-cubes task, the arm starting at keyframe ``start``."""
+    env = PandaPush(substeps=substeps, max_steps=max_steps, start=start)
     return env, env.default_params

@@ -19,6 +19,9 @@ FINGER_JOINTS = ("finger_left", "finger_right")
 CUBES = ("cube1", "cube2")
 TARGET_SITES = ("target1", "target2")
 EE_SITE = "ee"
+# start keyframes (the environment's ``start``): the end effector at the same x, y and
+# orientation, at these heights (m) above the table
+STARTS = {"home": 0.33, "low": 0.10}
 
 
 def load_model(path: Path | str = ASSET) -> mujoco.MjModel:
@@ -33,8 +36,9 @@ class Layout:
     arm_qpos / arm_dof: the 7 arm joints' qpos and dof addresses (hinges: one of each);
     finger_qpos: the two finger slides; cube_qpos: int[2, 7] each cube's free-joint qpos
     (position, quaternion); cube_dof: int[2, 3] each cube's linear-velocity dofs (world frame);
-    arm_low / arm_high: joint limits; finger_open: the finger travel; home_qpos: the
-    ``home`` keyframe; home_pos, home_rot: the end-effector position [3] and orientation
+    arm_low / arm_high: joint limits; finger_open: the finger travel; home_qpos: the start
+    keyframe (``home``, or another of :data:`STARTS`), where every reset puts the arm and the
+    posture the IK's null space keeps; home_pos, home_rot: the end-effector position [3] and orientation
     [3, 3] there (the controller holds that orientation: fingers down, closing along world y);
     home_jacp, home_jacr: its [3, 7] Jacobians over the arm joints there, so that a reset needs
     no forward kinematics; ee_site / ee_body: ids for the Jacobian."""
@@ -56,12 +60,12 @@ class Layout:
     ee_body: int
 
     @classmethod
-    def from_model(cls, m: mujoco.MjModel) -> Layout:
+    def from_model(cls, m: mujoco.MjModel, start: str = "home") -> Layout:
         arm = [m.joint(n) for n in ARM_JOINTS]
         cubes = [m.joint(n) for n in CUBES]
         ee = m.site(EE_SITE)
         data = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, data, m.key("home").id)
+        mujoco.mj_resetDataKeyframe(m, data, m.key(start).id)
         mujoco.mj_forward(m, data)
         jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         mujoco.mj_jacSite(m, data, jacp, jacr, ee.id)

@@ -39,15 +39,18 @@ def _cube_goal(i: int, radius: float) -> GoalSpec:
 
 
 @register("panda", continuous=True)
-def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK) -> Domain:
-    """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step."""
+def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home") -> Domain:
+    """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step; ``start``
+    the arm's reset keyframe (``home``: the end effector 0.33 m above the table; ``low``:
+    0.10 m, where untrained exploration reaches the cubes: docs/PANDA.md)."""
     from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
     from ..envs.panda.core import GOAL_RADIUS
 
-    env = PandaPush(substeps=substeps, max_steps=2 * allocated)
+    env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start)
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
                   env.num_actions, vector_features, continuous=True,
                   goals={f"p{i + 1}": _cube_goal(i, GOAL_RADIUS) for i in range(2)},
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
                          "cpu_warning": CPU_WARNING,
-                         "substeps": substeps, "control_dt_s": env.control_dt})
+                         "substeps": substeps, "control_dt_s": env.control_dt,
+                         "start": start})

@@ -1,0 +1,147 @@
+"""Panda push: how often the HER Student's exploration touches a cube, by the end effector's start.
+
+    python -m benchmarks.panda_exploration                    # 64 episodes per start height
+    python -m benchmarks.panda_exploration --episodes 256 --heights home 0.10 0.02
+
+HER learns `achieve p1` only from episodes in which cube 1 moved: relabelling with the cube's
+achieved positions turns a still cube's transitions into goals met at every step, which teach
+nothing about pushing. So the rate at which untrained exploration moves a cube bounds how fast
+the first edge can start to learn, as the random success per edge did for search and rescue
+(benchmarks/search_rescue_edges.py). Each episode is one sub-task allocation (50 control
+steps) from a reset, the first edge's start in chain mode, with the HER Student's exploration
+around an actor output of zero (an untrained actor's is small): with probability
+``random_eps`` a uniform action, else Gaussian noise of std ``noise_eps``, both from
+``HERConfig``'s defaults. Before the episode, a start height other than ``home`` (the
+keyframe's end effector, 0.33 m above the table) is reached by up to ``--descend`` straight
+descents at the full 5 cm per step; FetchPush's gripper starts about 0.1 m above its object.
+
+Per start: the fraction of episodes in which a cube moved more than 1 cm (cube 1, either
+cube), in which ``p1`` held at some step, and the fraction of all transitions that moved cube 1
+(what HER's sampling can draw on). Writes ``benchmarks/results/panda_exploration_<device>.json``
+(config, versions, device, seed), after every height, and prints a table. MJX on this 2-core
+CPU compiles the step in about two minutes and takes about 30 s a step of 64 envs (the default
+run: 80 minutes); on a GPU, seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lsts_jax import runio
+from lsts_jax.domains.panda import STEPS_PER_SUBTASK
+from lsts_jax.student.her import HERConfig
+
+RESULTS = Path(__file__).resolve().parent / "results"
+MOVED = 0.01      # a cube counts as moved once its centre is this far (m) from where it began
+
+
+def exploration(key, n: int, cfg: HERConfig):
+    """float[n, 4]: the DDPG exploration of HERStudent around an actor output of zero."""
+    k_noise, k_pick, k_uniform = jax.random.split(key, 3)
+    noisy = jnp.clip(cfg.noise_eps * jax.random.normal(k_noise, (n, 4)), -1.0, 1.0)
+    uniform = jax.random.uniform(k_uniform, (n, 4), minval=-1.0, maxval=1.0)
+    pick = jax.random.uniform(k_pick, (n, 1)) < cfg.random_eps
+    return jnp.where(pick, uniform, noisy)
+
+
+def descent(obs, height: float):
+    """float[n, 4]: straight down (or up) towards ``height``, at most 5 cm a step, gripper open."""
+    from lsts_jax.envs.panda import OBS
+    from lsts_jax.envs.panda.core import MAX_DISPLACEMENT
+
+    dz = jnp.clip((height - obs[:, OBS["ee_pos"]][:, 2]) / MAX_DISPLACEMENT, -1.0, 1.0)
+    return jnp.zeros((obs.shape[0], 4)).at[:, 2].set(dz).at[:, 3].set(-1.0)
+
+
+def explore_from(env, params, step, height, episodes, steps, descend, cfg, key):
+    """Statistics of ``episodes`` exploration episodes of ``steps`` steps started at ``height``
+    (a float, or None for the keyframe's)."""
+    from lsts_jax.envs.panda import OBS
+
+    k_reset, k_run = jax.random.split(key)
+    obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(
+        jax.random.split(k_reset, episodes), params)
+    for _ in range(descend if height is not None else 0):
+        obs, state, _, _, _ = step(state, descent(obs, height))
+    start_z = np.asarray(obs[:, OBS["ee_pos"]][:, 2])
+    cubes0 = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, 3)
+    moved_far = np.zeros((episodes, 2))
+    moving_steps = np.zeros(episodes)
+    p1 = np.zeros(episodes, bool)
+    prev = cubes0
+    for t in range(steps):
+        obs, state, _, _, info = step(state, exploration(jax.random.fold_in(k_run, t),
+                                                          episodes, cfg))
+        cubes = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, 3)
+        moved_far = np.maximum(moved_far, np.linalg.norm(cubes - cubes0, axis=-1))
+        moving_steps += np.linalg.norm(cubes[:, 0] - prev[:, 0], axis=-1) > 1e-3
+        p1 |= np.asarray(info["labels"][:, 0])
+        prev = cubes
+    moved = moved_far > MOVED
+    return {"start_height": height,
+            "start_z_mean": float(start_z.mean()),
+            "cube1_moved": float(moved[:, 0].mean()), "any_cube_moved": float(moved.any(1).mean()),
+            "p1_held": float(p1.mean()),
+            "cube1_moving_transitions": float(moving_steps.sum() / (episodes * steps))}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=64, help="episodes per start height")
+    ap.add_argument("--steps", type=int, default=STEPS_PER_SUBTASK, help="steps per episode")
+    ap.add_argument("--heights", nargs="+", default=["home", "0.10", "0.02"],
+                    help="end-effector start heights (m), or home for the keyframe's")
+    ap.add_argument("--descend", type=int, default=8,
+                    help="straight steps to reach a start height before the episode")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path,
+                    help="JSON path (default results/panda_exploration_<device>.json)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.steps < 1 or args.descend < 0:
+        ap.error("--episodes and --steps must be positive and --descend not negative")
+    try:
+        heights = [None if h == "home" else float(h) for h in args.heights]
+    except ValueError:
+        ap.error(f"--heights takes metres or home, got {' '.join(args.heights)!r}")
+    from lsts_jax.envs.panda import make
+
+    env, params = make(max_steps=args.descend + args.steps)
+    vstep = jax.jit(jax.vmap(env.step_env, in_axes=(None, 0, 0, None)))
+
+    def step(state, action):
+        return vstep(jax.random.key(0), state, action, params)  # the step draws nothing
+
+    cfg = HERConfig()
+    out = args.out or RESULTS / f"panda_exploration_{runio.device_tag()}.json"
+    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    config = {"episodes": args.episodes, "steps": args.steps, "descend": args.descend,
+              "seed": args.seed, "moved_m": MOVED, "noise_eps": cfg.noise_eps,
+              "random_eps": cfg.random_eps,
+              "policy": "HERStudent exploration around an actor output of zero"}
+    rows = []
+    for i, h in enumerate(heights):  # the file after every height: a cut-off run keeps its rows
+        rows.append(explore_from(env, params, step, h, args.episodes, args.steps, args.descend,
+                                 cfg, jax.random.fold_in(jax.random.key(args.seed), i)))
+        runio.write_json(str(out), {"benchmark": "panda_exploration", "created": created,
+                                    "config": config, **runio.provenance(), "rows": rows})
+    print(f"Exploration from reset, {args.episodes} episodes of {args.steps} control steps "
+          f"(noise {cfg.noise_eps}, random {cfg.random_eps})")
+    print(f"{'start':>6} {'ee z':>6} {'cube 1 moved':>13} {'a cube moved':>13} {'p1 held':>8} "
+          f"{'cube 1 moving steps':>20}")
+    for r in rows:
+        start = "home" if r["start_height"] is None else f"{r['start_height']:.2f}"
+        print(f"{start:>6} {r['start_z_mean']:>6.3f} {r['cube1_moved']:>13.3f} "
+              f"{r['any_cube_moved']:>13.3f} {r['p1_held']:>8.3f} "
+              f"{r['cube1_moving_transitions']:>20.4f}")
+    print(f"wrote {out}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
