@@ -20,7 +20,7 @@ cube), in which ``p1`` held at some step, and the fraction of all transitions th
 (what HER's sampling can draw on). Writes ``benchmarks/results/panda_exploration_<device>.json``
 (config, versions, device, seed), after every height, and prints a table. MJX on this 2-core
 CPU compiles the step in about two minutes and takes about 30 s a step of 64 envs (the default
-run: 80 minutes); on a GPU, seconds.
+run: 80 minutes); a GPU steps thousands of envs a second (panda_env_gpu-h200.json).
 """
 
 from __future__ import annotations
