@@ -35,19 +35,10 @@ import numpy as np
 
 from lsts_jax import runio
 from lsts_jax.domains.panda import STEPS_PER_SUBTASK
-from lsts_jax.student.her import HERConfig
+from lsts_jax.student.her import HERConfig, ddpg_exploration
 
 RESULTS = Path(__file__).resolve().parent / "results"
 MOVED = 0.01      # a cube counts as moved once its centre is this far (m) from where it began
-
-
-def exploration(key, n: int, cfg: HERConfig):
-    """float[n, 4]: the DDPG exploration of HERStudent around an actor output of zero."""
-    k_noise, k_pick, k_uniform = jax.random.split(key, 3)
-    noisy = jnp.clip(cfg.noise_eps * jax.random.normal(k_noise, (n, 4)), -1.0, 1.0)
-    uniform = jax.random.uniform(k_uniform, (n, 4), minval=-1.0, maxval=1.0)
-    pick = jax.random.uniform(k_pick, (n, 1)) < cfg.random_eps
-    return jnp.where(pick, uniform, noisy)
 
 
 def descent(obs, height: float):
@@ -76,8 +67,8 @@ def explore_from(env, params, step, height, episodes, steps, descend, cfg, key):
     p1 = np.zeros(episodes, bool)
     prev = cubes0
     for t in range(steps):
-        obs, state, _, _, info = step(state, exploration(jax.random.fold_in(k_run, t),
-                                                          episodes, cfg))
+        action = ddpg_exploration(jnp.zeros((episodes, 4)), jax.random.fold_in(k_run, t), cfg)
+        obs, state, _, _, info = step(state, action)
         cubes = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, 3)
         moved_far = np.maximum(moved_far, np.linalg.norm(cubes - cubes0, axis=-1))
         moving_steps += np.linalg.norm(cubes[:, 0] - prev[:, 0], axis=-1) > 1e-3

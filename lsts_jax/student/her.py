@@ -172,6 +172,18 @@ class Critic(nn.Module):
 
 
 # ---------------------------------------------------------------------------------- algorithms
+def ddpg_exploration(mu, key, cfg: HERConfig):
+    """DDPG's exploring action around the actor's ``mu`` [..., A]: with probability
+    ``random_eps`` a uniform action, else ``mu`` plus Gaussian noise of std ``noise_eps``,
+    clipped to [-1, 1] (baselines HER)."""
+    k_noise, k_pick, k_uniform = jax.random.split(key, 3)
+    noisy = jnp.clip(mu + cfg.noise_eps * jax.random.normal(k_noise, mu.shape), -1.0, 1.0)
+    uniform = jax.random.uniform(k_uniform, mu.shape, minval=-1.0, maxval=1.0)
+    pick = jax.random.uniform(k_pick, mu.shape[:-1] + (1,)) < cfg.random_eps
+    return jnp.where(pick, uniform, noisy)
+
+
+# ---------------------------------------------------------------------------------- algorithms
 class _DDPG:
     """Deterministic actor and one critic, both with target copies (baselines' HER)."""
     targets = ("actor", "critic")
@@ -191,11 +203,7 @@ class _DDPG:
         """pi(x); where `explore`: Gaussian noise, or with random_eps a uniform action."""
         cfg = self.cfg
         mu = self.actor.apply(actor_params, x)
-        k_noise, k_pick, k_uniform = jax.random.split(key, 3)
-        noisy = jnp.clip(mu + cfg.noise_eps * jax.random.normal(k_noise, mu.shape), -1.0, 1.0)
-        uniform = jax.random.uniform(k_uniform, mu.shape, minval=-1.0, maxval=1.0)
-        pick = jax.random.uniform(k_pick, mu.shape[:-1] + (1,)) < cfg.random_eps
-        return jnp.where(explore[..., None], jnp.where(pick, uniform, noisy), mu)
+        return jnp.where(explore[..., None], ddpg_exploration(mu, key, cfg), mu)
 
     def loss(self, params, target, batch, key):
         """Critic TD loss plus actor loss; each part moves only its own network (the other's
