@@ -1,7 +1,7 @@
 """Panda push: how often the HER Student's exploration touches a cube, by the end effector's start.
 
     python -m benchmarks.panda_exploration                    # 64 episodes per start height
-    python -m benchmarks.panda_exploration --episodes 256 --heights home 0.10 0.02
+    python -m benchmarks.panda_exploration --episodes 256 --heights home 0.10 0.02 push
 
 HER learns `achieve p1` only from episodes in which cube 1 moved: relabelling with the cube's
 achieved positions turns a still cube's transitions into goals met at every step, which teach
@@ -11,15 +11,17 @@ the first edge can start to learn, as the random success per edge did for search
 steps) from a reset, the first edge's start in chain mode, with the HER Student's exploration
 around an actor output of zero (an untrained actor's is small): with probability
 ``random_eps`` a uniform action, else Gaussian noise of std ``noise_eps``, both from
-``HERConfig``'s defaults. Before the episode, a start height other than ``home`` (the
-keyframe's end effector, 0.33 m above the table) is reached by up to ``--descend`` straight
-descents at the full 5 cm per step; FetchPush's gripper starts about 0.1 m above its object.
+``HERConfig``'s defaults. A start is an environment start keyframe (``home``, the end effector
+0.33 m above the table, ``low`` or ``push``: envs/panda/model.py STARTS; ``push`` keeps the
+cubes clear of the fingers at reset), or a height in metres, reached from ``home`` by up to
+``--descend`` straight descents at the full 5 cm per step before the episode (onto a cube, if
+one was drawn under the fingers); FetchPush's gripper starts about 0.1 m above its object.
 
 Per start: the fraction of episodes in which a cube moved more than 1 cm (cube 1, either
 cube), in which ``p1`` held at some step, and the fraction of all transitions that moved cube 1
 (what HER's sampling can draw on). Writes ``benchmarks/results/panda_exploration_<device>.json``
 (config, versions, device, seed), after every height, and prints a table. MJX on this 2-core
-CPU compiles the step in about two minutes and takes about 30 s a step of 64 envs (the default
+CPU compiles the step in about two minutes (once per keyframe) and takes about 30 s a step of 64 envs (the default
 run: 80 minutes); a GPU steps thousands of envs a second (panda_env_gpu-h200.json).
 """
 
@@ -52,7 +54,7 @@ def descent(obs, height: float):
 
 def explore_from(env, params, step, height, episodes, steps, descend, cfg, key):
     """Statistics of ``episodes`` exploration episodes of ``steps`` steps started at ``height``
-    (a float, or None for the keyframe's)."""
+    (a float, or None for the env's start keyframe)."""
     from lsts_jax.envs.panda import OBS
 
     k_reset, k_run = jax.random.split(key)
@@ -87,7 +89,7 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=64, help="episodes per start height")
     ap.add_argument("--steps", type=int, default=STEPS_PER_SUBTASK, help="steps per episode")
     ap.add_argument("--heights", nargs="+", default=["home", "0.10", "0.02"],
-                    help="end-effector start heights (m), or home for the keyframe's")
+                    help="end-effector start heights (m), or start keyframes (home, low, push)")
     ap.add_argument("--descend", type=int, default=8,
                     help="straight steps to reach a start height before the episode")
     ap.add_argument("--seed", type=int, default=0)
@@ -96,17 +98,23 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.steps < 1 or args.descend < 0:
         ap.error("--episodes and --steps must be positive and --descend not negative")
-    try:
-        heights = [None if h == "home" else float(h) for h in args.heights]
-    except ValueError:
-        ap.error(f"--heights takes metres or home, got {' '.join(args.heights)!r}")
     from lsts_jax.envs.panda import make
+    from lsts_jax.envs.panda.model import STARTS
 
-    env, params = make(max_steps=args.descend + args.steps)
-    vstep = jax.jit(jax.vmap(env.step_env, in_axes=(None, 0, 0, None)))
+    try:  # a keyframe name: reset there; a height: reset at home, then descend
+        starts = [(h, None) if h in STARTS else ("home", float(h)) for h in args.heights]
+    except ValueError:
+        ap.error(f"--heights takes metres or {', '.join(STARTS)}, got {' '.join(args.heights)!r}")
+    steppers = {}
 
-    def step(state, action):
-        return vstep(jax.random.key(0), state, action, params)  # the step draws nothing
+    def stepper(keyframe):
+        """(env, params, step) with resets at ``keyframe``; one compile per keyframe."""
+        if keyframe not in steppers:
+            env, params = make(max_steps=args.descend + args.steps, start=keyframe)
+            vstep = jax.jit(jax.vmap(env.step_env, in_axes=(None, 0, 0, None)))
+            steppers[keyframe] = (env, params, lambda state, action: vstep(
+                jax.random.key(0), state, action, params))  # the step draws nothing
+        return steppers[keyframe]
 
     cfg = HERConfig()
     out = args.out or RESULTS / f"panda_exploration_{runio.device_tag()}.json"
@@ -116,9 +124,11 @@ def main(argv=None):
               "random_eps": cfg.random_eps,
               "policy": "HERStudent exploration around an actor output of zero"}
     rows = []
-    for i, h in enumerate(heights):  # the file after every height: a cut-off run keeps its rows
-        rows.append(explore_from(env, params, step, h, args.episodes, args.steps, args.descend,
-                                 cfg, jax.random.fold_in(jax.random.key(args.seed), i)))
+    for i, (keyframe, h) in enumerate(starts):  # written after every start: a cut-off run
+        env, params, step = stepper(keyframe)      # keeps its rows
+        row = explore_from(env, params, step, h, args.episodes, args.steps, args.descend, cfg,
+                           jax.random.fold_in(jax.random.key(args.seed), i))
+        rows.append({"start": args.heights[i], **row})
         runio.write_json(str(out), {"benchmark": "panda_exploration", "created": created,
                                     "config": config, **runio.provenance(), "rows": rows})
     print(f"Exploration from reset, {args.episodes} episodes of {args.steps} control steps "
@@ -126,7 +136,7 @@ def main(argv=None):
     print(f"{'start':>6} {'ee z':>6} {'cube 1 moved':>13} {'a cube moved':>13} {'p1 held':>8} "
           f"{'cube 1 moving steps':>20}")
     for r in rows:
-        start = "home" if r["start_height"] is None else f"{r['start_height']:.2f}"
+        start = r["start"] if r["start_height"] is None else f"{r['start_height']:.2f}"
         print(f"{start:>6} {r['start_z_mean']:>6.3f} {r['cube1_moved']:>13.3f} "
               f"{r['any_cube_moved']:>13.3f} {r['p1_held']:>8.3f} "
               f"{r['cube1_moving_transitions']:>20.4f}")

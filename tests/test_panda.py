@@ -130,23 +130,25 @@ def test_home_frame_matches_mujoco(env):
     assert 0.1 < lay.home_pos[2] < 0.5
 
 
-def test_the_low_start_is_home_lowered_to_its_height(env):
-    """The `low` keyframe holds home's end-effector x, y and orientation at STARTS' 0.10 m, and
-    its frame is C MuJoCo's there; a start that is not a keyframe is one sentence."""
+@pytest.mark.parametrize("start", ["low", "push"])
+def test_a_start_is_home_lowered_to_its_height(env, start):
+    """The `low` and `push` keyframes hold home's end-effector x, y and orientation at their
+    STARTS heights, and their frames are C MuJoCo's there; a start that is not a keyframe is
+    one sentence."""
     from lsts_jax.envs.panda.model import STARTS
 
-    low = PandaPush(start="low")
-    lay, home = low.layout, env.layout
-    frame = c_frame(low, c_data(low, lay.home_qpos))
+    lowered = PandaPush(start=start)
+    lay, home = lowered.layout, env.layout
+    frame = c_frame(lowered, c_data(lowered, lay.home_qpos))
     np.testing.assert_allclose(lay.home_pos, frame.pos)
     np.testing.assert_allclose(lay.home_jacp, frame.jacp)
     np.testing.assert_allclose(lay.home_pos[:2], home.home_pos[:2], atol=2e-3)
     np.testing.assert_allclose(lay.home_rot, home.home_rot, atol=2e-3)
-    assert abs(lay.home_pos[2] - STARTS["low"]) < 5e-3
+    assert abs(lay.home_pos[2] - STARTS[start]) < 5e-3
     assert abs(home.home_pos[2] - STARTS["home"]) < 5e-3
     np.testing.assert_array_equal(lay.home_qpos[lay.cube_qpos], home.home_qpos[home.cube_qpos])
-    assert low != env and low == PandaPush(start="low")  # the start is part of the compile key
-    with pytest.raises(ValueError, match="start must be one of home, low, got 'mid'"):
+    assert lowered != env and lowered == PandaPush(start=start)  # part of the compile key
+    with pytest.raises(ValueError, match="start must be one of home, low, push, got 'mid'"):
         PandaPush(start="mid")
 
 
@@ -166,6 +168,35 @@ def test_reset_layouts(env, reset):
     assert not np.asarray(jax.vmap(env.labels)(state)).any()  # nothing holds at a reset
     obs2, _ = jax.vmap(reset, (0, None))(keys, env.default_params)
     np.testing.assert_array_equal(obs, obs2)
+
+
+def test_a_reset_at_pushing_height_keeps_the_cubes_clear_of_the_fingers(env):
+    """At the `push` start the cubes are drawn at least CLEARANCE (x, y) from the end effector
+    and still pairwise apart; above it (home, low) the rule rejects nothing, and a layout is
+    the first valid one of the key's own first LAYOUT_TRIES candidates whenever there is one."""
+    keys = jax.random.split(jax.random.key(3), 512)
+
+    def draw(e):
+        return [np.asarray(a) for a in jax.vmap(
+            lambda k: core._draw_layout(k, e.layout.home_pos[:2], e.clearance))(keys)]
+
+    push, low = PandaPush(start="push"), PandaPush(start="low")
+    assert push.clearance == core.CLEARANCE and env.clearance == low.clearance == 0.0
+    cubes, goals = draw(push)
+    ee_xy = push.layout.home_pos[:2]
+    assert (np.linalg.norm(cubes - ee_xy, axis=-1) >= core.CLEARANCE).all()
+    points = np.concatenate([cubes, goals], 1)
+    gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.eye(4)
+    assert (gaps >= core.MIN_GAP - 1e-6).all()
+    home_cubes, home_goals = draw(env)
+    assert (np.linalg.norm(home_cubes - ee_xy, axis=-1) < core.CLEARANCE).any()  # the rule's use
+    first = np.asarray(jax.vmap(lambda k: jax.random.uniform(
+        k, (core.LAYOUT_TRIES, 4, 2), minval=core.REGION_LOW, maxval=core.REGION_HIGH))(keys))
+    gaps = np.linalg.norm(first[:, :, :, None] - first[:, :, None], axis=-1) + np.eye(4)
+    valid = (gaps >= core.MIN_GAP).all((2, 3))
+    assert valid.any(1).all()
+    chosen = first[np.arange(len(keys)), valid.argmax(1)]
+    np.testing.assert_array_equal(np.concatenate([home_cubes, home_goals], 1), chosen)
 
 
 # -- the jitted MJX step ---------------------------------------------------------------------

@@ -37,9 +37,13 @@ on the line from its goal through it (at the cube's centre height), where the fi
 cube's far side from the goal.
 
 Reset: the arm at the ``start`` keyframe (gripper open; ``home``, the end effector 0.33 m above
-the table, or ``low``, 0.10 m: :data:`.model.STARTS`), the two cubes (random yaw) and the two
-goals drawn uniformly in the table region :data:`REGION_LOW` .. :data:`REGION_HIGH`, all four
-points pairwise at least 8 cm apart (the first valid one of 16 candidate draws).
+the table, ``low``, 0.10 m, or ``push``, 0.02 m: :data:`.model.STARTS`), the two cubes (random
+yaw) and the two goals drawn uniformly in the table region :data:`REGION_LOW` ..
+:data:`REGION_HIGH`, all four points pairwise at least 8 cm apart (the first valid one of 64
+candidate draws). The region contains the end effector's x, y, so at a start below
+:data:`CLEAR_BELOW` (``push``) the cubes are also drawn at least :data:`CLEARANCE` from it
+there: a cube drawn under the open fingers would start inside them. Higher starts draw exactly
+as without this rule.
 """
 
 from __future__ import annotations
@@ -63,7 +67,10 @@ BEHIND = 0.05               # the pushing spot's distance behind the cube centre
 REGION_LOW = np.array([0.4, -0.2])   # where cubes and goals are drawn (x, y)
 REGION_HIGH = np.array([0.7, 0.2])
 MIN_GAP = 0.08              # cubes and goals pairwise at least this far apart at reset
-LAYOUT_TRIES = 16
+LAYOUT_TRIES = 16           # candidate layouts per block; a reset draws LAYOUT_BLOCKS blocks
+LAYOUT_BLOCKS = 4
+CLEAR_BELOW = 2 * CUBE_HALF + 0.02  # a start below a cube's top plus this can meet a cube ...
+CLEARANCE = 0.08            # ... so its reset keeps cube centres this far (x, y) from the fingers
 WORKSPACE_LOW = np.array([0.25, -0.4, 0.015])  # box the end-effector target is clipped to
 WORKSPACE_HIGH = np.array([0.8, 0.4, 0.4])
 
@@ -125,6 +132,7 @@ class PandaPush(environment.Environment):
         self.start = start
         self.mj_model = load_model()
         self.layout = Layout.from_model(self.mj_model, start)
+        self.clearance = CLEARANCE if STARTS[start] < CLEAR_BELOW else 0.0
         self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
         self.predicate_names = PREDICATES
 
@@ -166,7 +174,7 @@ class PandaPush(environment.Environment):
 
     def reset_env(self, key: jax.Array, params: PandaParams):
         k_layout, k_yaw = jax.random.split(key)
-        cubes, goals = _draw_layout(k_layout)
+        cubes, goals = _draw_layout(k_layout, self.layout.home_pos[:2], self.clearance)
         yaw = jax.random.uniform(k_yaw, (2,), minval=-jnp.pi, maxval=jnp.pi)
         z = jnp.full((2, 1), CUBE_HALF)
         quat = jnp.stack([jnp.cos(yaw / 2), 0 * yaw, 0 * yaw, jnp.sin(yaw / 2)], -1)
@@ -255,13 +263,19 @@ def control(layout: Layout, gains: IKGains, qpos, ee: EEFrame, action):
     return jnp.concatenate([arm, jnp.full((2,), fingers)])
 
 
-def _draw_layout(key):
-    """(cubes[2, 2], goals[2, 2]) uniform in the region, pairwise >= MIN_GAP apart: the first
-    valid draw of LAYOUT_TRIES (all fail with probability well under 1e-9)."""
-    points = jax.random.uniform(key, (LAYOUT_TRIES, 4, 2), minval=REGION_LOW,
-                                maxval=REGION_HIGH)
+def _draw_layout(key, ee_xy, clearance: float):
+    """(cubes[2, 2], goals[2, 2]) uniform in the region, pairwise >= MIN_GAP apart and the
+    cubes >= ``clearance`` from ``ee_xy``: the first valid one of LAYOUT_BLOCKS x LAYOUT_TRIES
+    candidates. A candidate is valid with probability 0.40 (0.29 with the clearance; measured
+    over 2e5 draws), so all 64 fail with probability under 1e-9; 16 alone failed once in 3,700
+    resets. The first block is the key's own 16-candidate draw, the reset of earlier versions,
+    so a layout they drew validly is drawn again; a clearance of 0 rejects nothing."""
+    blocks = [key] + [jax.random.fold_in(key, b) for b in range(1, LAYOUT_BLOCKS)]
+    points = jnp.concatenate([jax.random.uniform(k, (LAYOUT_TRIES, 4, 2), minval=REGION_LOW,
+                                                 maxval=REGION_HIGH) for k in blocks])
     gaps = jnp.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
-    ok = (gaps + jnp.eye(4) * MIN_GAP >= MIN_GAP).all((1, 2))
+    clear = jnp.linalg.norm(points[:, :2] - jnp.asarray(ee_xy, jnp.float32), axis=-1)
+    ok = (gaps + jnp.eye(4) * MIN_GAP >= MIN_GAP).all((1, 2)) & (clear >= clearance).all(1)
     chosen = points[jnp.argmax(ok)]
     return chosen[:2], chosen[2:]
 

@@ -21,7 +21,7 @@ TARGET_SITES = ("target1", "target2")
 EE_SITE = "ee"
 # start keyframes (the environment's ``start``): the end effector at the same x, y and
 # orientation, at these heights (m) above the table
-STARTS = {"home": 0.33, "low": 0.10}
+STARTS = {"home": 0.33, "low": 0.10, "push": 0.02}
 
 
 def load_model(path: Path | str = ASSET) -> mujoco.MjModel:

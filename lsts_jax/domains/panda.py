@@ -42,8 +42,8 @@ def _cube_goal(i: int, radius: float) -> GoalSpec:
 def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home") -> Domain:
     """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step; ``start``
     the arm's reset keyframe (``home``: the end effector 0.33 m above the table; ``low``:
-    0.10 m, where untrained exploration moves a cube in a few allocations, from home in none:
-    docs/PANDA.md)."""
+    0.10 m, where untrained exploration moves a cube in a few allocations, from home in none;
+    ``push``: 0.02 m, pushing height, the cubes drawn clear of the fingers: docs/PANDA.md)."""
     from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
     from ..envs.panda.core import GOAL_RADIUS
 
