@@ -293,9 +293,10 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
     lines += ["", f"Time to threshold ({threshold:.0%} whole-task success, mean curves): "
               + (", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or "not reached"),
-              "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", "",
-              "| row | t | p |", "|---|---:|---:|"]
-    lines += [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
+              "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", ""]
+    lines += (["| row | t | p |", "|---|---:|---:|"]
+              + [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
+              if tests else ["none: the table has no LSTS row, or no row beside it"])
     lines += ["", f"Curves: {os.path.basename(figure)}", ""]
     if table.paper_note:
         lines += [f"The paper: {table.paper_note}", ""]

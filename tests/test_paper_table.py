@@ -49,6 +49,7 @@ def test_table_files(built):
     assert len(result["mean_curves"]["lfs"]) == len(result["curve_grid"]) == 201
     md = (root / "results" / "tiny_cpu.md").read_text()
     assert "| lfs |" in md and "0 at 5e7" in md
+    assert "| row | t | p |" not in md and "none: the table has no LSTS row" in md  # no test
     assert (root / "results" / "tiny_cpu.png").exists()
 
 
