@@ -20,9 +20,10 @@ one was drawn under the fingers); FetchPush's gripper starts about 0.1 m above i
 Per start: the fraction of episodes in which a cube moved more than 1 cm (cube 1, either
 cube), in which ``p1`` held at some step, and the fraction of all transitions that moved cube 1
 (what HER's sampling can draw on). Writes ``benchmarks/results/panda_exploration_<device>.json``
-(config, versions, device, seed), after every height, and prints a table. MJX on this 2-core
-CPU compiles the step in about two minutes (once per keyframe) and takes about 30 s a step of 64 envs (the default
-run: 80 minutes); a GPU steps thousands of envs a second (panda_env_gpu-h200.json).
+(config, versions, device, seed), after every start, and prints a table. MJX on this 2-core
+CPU compiles the step in about two minutes (once per keyframe) and takes about 30 s a step of
+64 envs (the default run: 80 minutes); a GPU steps thousands of envs a second
+(panda_env_gpu-h200.json).
 """
 
 from __future__ import annotations
@@ -136,8 +137,7 @@ def main(argv=None):
     print(f"{'start':>6} {'ee z':>6} {'cube 1 moved':>13} {'a cube moved':>13} {'p1 held':>8} "
           f"{'cube 1 moving steps':>20}")
     for r in rows:
-        start = r["start"] if r["start_height"] is None else f"{r['start_height']:.2f}"
-        print(f"{start:>6} {r['start_z_mean']:>6.3f} {r['cube1_moved']:>13.3f} "
+        print(f"{r['start']:>6} {r['start_z_mean']:>6.3f} {r['cube1_moved']:>13.3f} "
               f"{r['any_cube_moved']:>13.3f} {r['p1_held']:>8.3f} "
               f"{r['cube1_moving_transitions']:>20.4f}")
     print(f"wrote {out}")

@@ -167,7 +167,8 @@
     <key name="low" qpos="0 0.1827 0 -2.575 0 2.7571 0.785  0.04 0.04
                            0.5 -0.1 0.02 1 0 0 0  0.5 0.1 0.02 1 0 0 0"/>
     <!-- the same at 0.02 m, pushing height (the end effector level with a cube's centre, the
-         fingertips just above the table); a reset at this start keeps the cubes clear of the fingers (envs/panda/core.py) -->
+         fingertips just above the table); a reset at this start keeps the cubes clear of the
+         fingers (envs/panda/core.py) -->
     <key name="push" qpos="0 0.4337 0 -2.5248 0 2.9582 0.785  0.04 0.04
                             0.5 -0.1 0.02 1 0 0 0  0.5 0.1 0.02 1 0 0 0"/>
   </keyframe>

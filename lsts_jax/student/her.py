@@ -171,7 +171,7 @@ class Critic(nn.Module):
                                -1)
 
 
-# ---------------------------------------------------------------------------------- algorithms
+# ---------------------------------------------------------------------------------- exploration
 def ddpg_exploration(mu, key, cfg: HERConfig):
     """DDPG's exploring action around the actor's ``mu`` [..., A]: with probability
     ``random_eps`` a uniform action, else ``mu`` plus Gaussian noise of std ``noise_eps``,
