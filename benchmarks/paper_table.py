@@ -60,15 +60,17 @@ class Table:
     threshold: float = 0.95   # the whole-task success of time-to-threshold
 
 
-def curve_on_grid(npz, grid, final_success, converged_at):
+def curve_on_grid(npz, grid, final_success, stopped_at):
     """Per-trial whole-task success at the interactions in `grid`: the last curve point at or
-    before each x; after a trial stops, its final evaluation."""
+    before each x; from where a trial stopped (converged, out of budget, or DiRL's search
+    ended), its final evaluation, since its policies no longer change (the curve's last point
+    can predate the stop: a DiRL^c path found at the stop would otherwise never show)."""
     xs, ys = npz["eval_interactions"], npz["eval_success"]        # [n_points, trials]
     out = np.zeros((xs.shape[1], len(grid)))
     for i in range(xs.shape[1]):
         idx = np.searchsorted(xs[:, i], grid, side="right") - 1
         out[i] = np.where(idx >= 0, ys[np.maximum(idx, 0), i], 0.0)
-        out[i, grid >= converged_at[i]] = final_success[i]
+        out[i, grid >= stopped_at[i]] = final_success[i]
     return out
 
 
@@ -240,8 +242,7 @@ def _run_row(table, name, out, key, grid, run_options, resume=False):
     shutil.rmtree(os.path.join(out, "checkpoints"), ignore_errors=True)
     inter = np.array([t["interactions"] for t in s["trials"]], float)
     final = np.array([t["final_success"] for t in s["trials"]])
-    stopped = np.where([t["converged"] for t in s["trials"]], inter, np.inf)
-    curve = curve_on_grid(np.load(os.path.join(out, "curves.npz")), grid, final, stopped)
+    curve = curve_on_grid(np.load(os.path.join(out, "curves.npz")), grid, final, inter)
     row = {"method": name, "trials": key["trials"],
            "converged": int(sum(t["converged"] for t in s["trials"])),
            "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),

@@ -3,6 +3,7 @@
 import json
 import os
 
+import numpy as np
 import pytest
 
 from benchmarks import paper_table
@@ -33,6 +34,17 @@ def built(tmp_path_factory):
     paper_table.main(TINY, ["--out", str(root / "runs"), *ARGS])
     yield root, calls
     patch.undo()
+
+
+def test_a_stopped_trial_reads_its_final_evaluation_converged_or_not():
+    """From its stop on, a trial's curve is its final evaluation whether or not it converged
+    (DiRL^c stops unconverged with a path); before it, the last curve point at or before x."""
+    npz = {"eval_interactions": np.array([[0, 0], [100, 100]]),
+           "eval_success": np.array([[0.0, 0.0], [0.2, 0.5]])}
+    grid = np.array([50, 100, 150, 300])
+    got = paper_table.curve_on_grid(npz, grid, final_success=np.array([0.9, 0.1]),
+                                    stopped_at=np.array([150, 300]))
+    np.testing.assert_allclose(got, [[0.0, 0.2, 0.9, 0.9], [0.0, 0.5, 0.5, 0.1]])
 
 
 def test_table_files(built):
