@@ -12,10 +12,12 @@ steps) from a reset, the first edge's start in chain mode, with the HER Student'
 around an actor output of zero (an untrained actor's is small): with probability
 ``random_eps`` a uniform action, else Gaussian noise of std ``noise_eps``, both from
 ``HERConfig``'s defaults. A start is an environment start keyframe (``home``, the end effector
-0.33 m above the table, ``low`` or ``push``: envs/panda/model.py STARTS; ``push`` keeps the
+0.33 m above the table, ``low`` or ``push``: envs/panda/layout.py STARTS; ``push`` keeps the
 cubes clear of the fingers at reset), or a height in metres, reached from ``home`` by up to
 ``--descend`` straight descents at the full 5 cm per step before the episode (onto a cube, if
 one was drawn under the fingers); FetchPush's gripper starts about 0.1 m above its object.
+``planar`` is the planar surrogate (envs/planar_push: the same layouts as ``push``, a point
+pusher at pushing height, no arm or physics engine), to compare its exploration with Panda's.
 
 Per start: the fraction of episodes in which a cube moved more than 1 cm (cube 1, either
 cube), in which ``p1`` held at some step, and the fraction of all transitions that moved cube 1
@@ -47,39 +49,41 @@ MOVED = 0.01      # a cube counts as moved once its centre is this far (m) from 
 def descent(obs, height: float):
     """float[n, 4]: straight down (or up) towards ``height``, at most 5 cm a step, gripper open."""
     from lsts_jax.envs.panda import OBS
-    from lsts_jax.envs.panda.core import MAX_DISPLACEMENT
+    from lsts_jax.envs.panda.layout import MAX_DISPLACEMENT
 
     dz = jnp.clip((height - obs[:, OBS["ee_pos"]][:, 2]) / MAX_DISPLACEMENT, -1.0, 1.0)
     return jnp.zeros((obs.shape[0], 4)).at[:, 2].set(dz).at[:, 3].set(-1.0)
 
 
-def explore_from(env, params, step, height, episodes, steps, descend, cfg, key):
+def explore_from(env, params, step, obs_layout, height, episodes, steps, descend, cfg, key):
     """Statistics of ``episodes`` exploration episodes of ``steps`` steps started at ``height``
-    (a float, or None for the env's start keyframe)."""
-    from lsts_jax.envs.panda import OBS
-
+    (a float, or None for the env's start); ``obs_layout``: the env's observation slices
+    (``OBS`` of envs/panda or envs/planar_push; positions have 3 or 2 coordinates)."""
+    OBS = obs_layout
+    dim = OBS["ee_pos"].stop - OBS["ee_pos"].start
     k_reset, k_run = jax.random.split(key)
     obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(
         jax.random.split(k_reset, episodes), params)
     for _ in range(descend if height is not None else 0):
         obs, state, _, _, _ = step(state, descent(obs, height))
-    start_z = np.asarray(obs[:, OBS["ee_pos"]][:, 2])
-    cubes0 = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, 3)
+    start_z = np.asarray(obs[:, OBS["ee_pos"]][:, 2]) if dim == 3 else None
+    cubes0 = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, dim)
     moved_far = np.zeros((episodes, 2))
     moving_steps = np.zeros(episodes)
     p1 = np.zeros(episodes, bool)
     prev = cubes0
     for t in range(steps):
-        action = ddpg_exploration(jnp.zeros((episodes, 4)), jax.random.fold_in(k_run, t), cfg)
+        action = ddpg_exploration(jnp.zeros((episodes, env.num_actions)),
+                                  jax.random.fold_in(k_run, t), cfg)
         obs, state, _, _, info = step(state, action)
-        cubes = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, 3)
+        cubes = np.asarray(obs[:, OBS["object_pos"]]).reshape(episodes, 2, dim)
         moved_far = np.maximum(moved_far, np.linalg.norm(cubes - cubes0, axis=-1))
         moving_steps += np.linalg.norm(cubes[:, 0] - prev[:, 0], axis=-1) > 1e-3
         p1 |= np.asarray(info["labels"][:, 0])
         prev = cubes
     moved = moved_far > MOVED
     return {"start_height": height,
-            "start_z_mean": float(start_z.mean()),
+            "start_z_mean": None if start_z is None else float(start_z.mean()),
             "cube1_moved": float(moved[:, 0].mean()), "any_cube_moved": float(moved.any(1).mean()),
             "p1_held": float(p1.mean()),
             "cube1_moving_transitions": float(moving_steps.sum() / (episodes * steps))}
@@ -90,7 +94,8 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=64, help="episodes per start height")
     ap.add_argument("--steps", type=int, default=STEPS_PER_SUBTASK, help="steps per episode")
     ap.add_argument("--heights", nargs="+", default=["home", "0.10", "0.02"],
-                    help="end-effector start heights (m), or start keyframes (home, low, push)")
+                    help="end-effector start heights (m), start keyframes (home, low, push), "
+                         "or planar (the planar surrogate)")
     ap.add_argument("--descend", type=int, default=8,
                     help="straight steps to reach a start height before the episode")
     ap.add_argument("--seed", type=int, default=0)
@@ -99,22 +104,30 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.steps < 1 or args.descend < 0:
         ap.error("--episodes and --steps must be positive and --descend not negative")
-    from lsts_jax.envs.panda import make
-    from lsts_jax.envs.panda.model import STARTS
+    from lsts_jax.envs.panda.layout import STARTS   # without MuJoCo: planar needs none
 
-    try:  # a keyframe name: reset there; a height: reset at home, then descend
-        starts = [(h, None) if h in STARTS else ("home", float(h)) for h in args.heights]
+    try:  # a keyframe name (or planar): reset there; a height: reset at home, then descend
+        starts = [(h, None) if h in STARTS or h == "planar" else ("home", float(h))
+                  for h in args.heights]
     except ValueError:
-        ap.error(f"--heights takes metres or {', '.join(STARTS)}, got {' '.join(args.heights)!r}")
+        ap.error(f"--heights takes metres, {', '.join(STARTS)} or planar, "
+                 f"got {' '.join(args.heights)!r}")
     steppers = {}
 
     def stepper(keyframe):
-        """(env, params, step) with resets at ``keyframe``; one compile per keyframe."""
+        """(env, params, step, obs layout) with resets at ``keyframe``; one compile each."""
         if keyframe not in steppers:
-            env, params = make(max_steps=args.descend + args.steps, start=keyframe)
+            if keyframe == "planar":
+                from lsts_jax.envs import planar_push
+                env, params = planar_push.make(max_steps=args.descend + args.steps)
+                layout = planar_push.OBS
+            else:
+                from lsts_jax.envs.panda import OBS as layout
+                from lsts_jax.envs.panda import make
+                env, params = make(max_steps=args.descend + args.steps, start=keyframe)
             vstep = jax.jit(jax.vmap(env.step_env, in_axes=(None, 0, 0, None)))
             steppers[keyframe] = (env, params, lambda state, action: vstep(
-                jax.random.key(0), state, action, params))  # the step draws nothing
+                jax.random.key(0), state, action, params), layout)  # the step draws nothing
         return steppers[keyframe]
 
     cfg = HERConfig()
@@ -126,8 +139,8 @@ def main(argv=None):
               "policy": "HERStudent exploration around an actor output of zero"}
     rows = []
     for i, (keyframe, h) in enumerate(starts):  # written after every start: a cut-off run
-        env, params, step = stepper(keyframe)      # keeps its rows
-        row = explore_from(env, params, step, h, args.episodes, args.steps, args.descend, cfg,
+        env, params, step, obs_layout = stepper(keyframe)      # keeps its rows
+        row = explore_from(env, params, step, obs_layout, h, args.episodes, args.steps, args.descend, cfg,
                            jax.random.fold_in(jax.random.key(args.seed), i))
         rows.append({"start": args.heights[i], **row})
         runio.write_json(str(out), {"benchmark": "panda_exploration", "created": created,
@@ -137,7 +150,8 @@ def main(argv=None):
     print(f"{'start':>6} {'ee z':>6} {'cube 1 moved':>13} {'a cube moved':>13} {'p1 held':>8} "
           f"{'cube 1 moving steps':>20}")
     for r in rows:
-        print(f"{r['start']:>6} {r['start_z_mean']:>6.3f} {r['cube1_moved']:>13.3f} "
+        z = "-" if r["start_z_mean"] is None else f"{r['start_z_mean']:.3f}"
+        print(f"{r['start']:>6} {z:>6} {r['cube1_moved']:>13.3f} "
               f"{r['any_cube_moved']:>13.3f} {r['p1_held']:>8.3f} "
               f"{r['cube1_moving_transitions']:>20.4f}")
     print(f"wrote {out}")

@@ -21,7 +21,7 @@ pytest.importorskip("mujoco.mjx")
 
 import jax
 import jax.numpy as jnp
-from lsts_jax.envs.panda import core
+from lsts_jax.envs.panda import layout
 from lsts_jax.envs.panda.core import (
     ACHIEVED_GOAL,
     DESIRED_GOAL,
@@ -135,7 +135,7 @@ def test_a_start_is_home_lowered_to_its_height(env, start):
     """The `low` and `push` keyframes hold home's end-effector x, y and orientation at their
     STARTS heights, and their frames are C MuJoCo's there; a start that is not a keyframe is
     one sentence."""
-    from lsts_jax.envs.panda.model import STARTS
+    from lsts_jax.envs.panda.layout import STARTS
 
     lowered = PandaPush(start=start)
     lay, home = lowered.layout, env.layout
@@ -161,10 +161,10 @@ def test_reset_layouts(env, reset):
     cubes, goals = np.asarray(obs[:, ACHIEVED_GOAL]), np.asarray(obs[:, DESIRED_GOAL])
     points = np.concatenate([cubes, goals], 1).reshape(64, 4, 3)
     gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.eye(4)
-    assert (gaps >= core.MIN_GAP - 1e-6).all()
+    assert (gaps >= layout.MIN_GAP - 1e-6).all()
     xy = points[..., :2]
-    assert ((xy >= core.REGION_LOW - 1e-6) & (xy <= core.REGION_HIGH + 1e-6)).all()
-    np.testing.assert_allclose(points[..., 2], core.CUBE_HALF)
+    assert ((xy >= layout.REGION_LOW - 1e-6) & (xy <= layout.REGION_HIGH + 1e-6)).all()
+    np.testing.assert_allclose(points[..., 2], layout.CUBE_HALF)
     assert not np.asarray(jax.vmap(env.labels)(state)).any()  # nothing holds at a reset
     obs2, _ = jax.vmap(reset, (0, None))(keys, env.default_params)
     np.testing.assert_array_equal(obs, obs2)
@@ -178,22 +178,22 @@ def test_a_reset_at_pushing_height_keeps_the_cubes_clear_of_the_fingers(env):
 
     def draw(e):
         return [np.asarray(a) for a in jax.vmap(
-            lambda k: core._draw_layout(k, e.layout.home_pos[:2], e.clearance))(keys)]
+            lambda k: layout.draw_layout(k, e.layout.home_pos[:2], e.clearance))(keys)]
 
     push, low = PandaPush(start="push"), PandaPush(start="low")
-    assert push.clearance == core.CLEARANCE and env.clearance == low.clearance == 0.0
+    assert push.clearance == layout.CLEARANCE and env.clearance == low.clearance == 0.0
     cubes, goals = draw(push)
     ee_xy = push.layout.home_pos[:2]
-    assert (np.linalg.norm(cubes - ee_xy, axis=-1) >= core.CLEARANCE).all()
+    assert (np.linalg.norm(cubes - ee_xy, axis=-1) >= layout.CLEARANCE).all()
     points = np.concatenate([cubes, goals], 1)
     gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.eye(4)
-    assert (gaps >= core.MIN_GAP - 1e-6).all()
+    assert (gaps >= layout.MIN_GAP - 1e-6).all()
     home_cubes, home_goals = draw(env)
-    assert (np.linalg.norm(home_cubes - ee_xy, axis=-1) < core.CLEARANCE).any()  # the rule's use
+    assert (np.linalg.norm(home_cubes - ee_xy, axis=-1) < layout.CLEARANCE).any()  # the rule's use
     first = np.asarray(jax.vmap(lambda k: jax.random.uniform(
-        k, (core.LAYOUT_TRIES, 4, 2), minval=core.REGION_LOW, maxval=core.REGION_HIGH))(keys))
+        k, (layout.LAYOUT_TRIES, 4, 2), minval=layout.REGION_LOW, maxval=layout.REGION_HIGH))(keys))
     gaps = np.linalg.norm(first[:, :, :, None] - first[:, :, None], axis=-1) + np.eye(4)
-    valid = (gaps >= core.MIN_GAP).all((2, 3))
+    valid = (gaps >= layout.MIN_GAP).all((2, 3))
     assert valid.any(1).all()
     chosen = first[np.arange(len(keys)), valid.argmax(1)]
     np.testing.assert_array_equal(np.concatenate([home_cubes, home_goals], 1), chosen)
@@ -273,7 +273,7 @@ def test_displacement_is_clipped_to_5cm_and_workspace(env):
     unit = ctl(qpos, frame, jnp.array([0.0, 0.0, -1.0, 1.0]))
     np.testing.assert_allclose(large, unit, atol=1e-6)  # norm shrunk to 5 cm
     assert not np.allclose(small, unit)
-    low = frame.replace(pos=frame.pos.at[2].set(core.WORKSPACE_LOW[2]))
+    low = frame.replace(pos=frame.pos.at[2].set(layout.WORKSPACE_LOW[2]))
     at_floor = ctl(qpos, low, jnp.array([0.0, 0.0, -1.0, 1.0]))
     np.testing.assert_allclose(at_floor[:7], qpos[lay.arm_qpos], atol=1e-6)  # already clipped
     opened = ctl(qpos, frame, jnp.zeros(4))
@@ -313,7 +313,7 @@ def test_goal_distance_matches_p_labels(env, reset):
     obs, state = jax.vmap(reset, (0, None))(keys, env.default_params)
     d = goal_distance(obs[:, ACHIEVED_GOAL], obs[:, DESIRED_GOAL])
     values = jax.vmap(env.label_values)(state)
-    np.testing.assert_allclose(values[:, :2], core.GOAL_RADIUS - d, atol=1e-6)
+    np.testing.assert_allclose(values[:, :2], layout.GOAL_RADIUS - d, atol=1e-6)
 
 
 # -- the domain ------------------------------------------------------------------------------

@@ -37,7 +37,7 @@ on the line from its goal through it (at the cube's centre height), where the fi
 cube's far side from the goal.
 
 Reset: the arm at the ``start`` keyframe (gripper open; ``home``, the end effector 0.33 m above
-the table, ``low``, 0.10 m, or ``push``, 0.02 m: :data:`.model.STARTS`), the two cubes (random
+the table, ``low``, 0.10 m, or ``push``, 0.02 m: :data:`.layout.STARTS`), the two cubes (random
 yaw) and the two goals drawn uniformly in the table region :data:`REGION_LOW` ..
 :data:`REGION_HIGH`, all four points pairwise at least 8 cm apart (the first valid one of 64
 candidate draws). The region contains the end effector's x, y, so at a start below
@@ -50,30 +50,16 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 from gymnax.environments import environment, spaces
 from mujoco import mjx
 
 from .ik import IKGains, joint_targets
-from .model import STARTS, Layout, load_model
+from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW,
+                     STARTS, displacement, draw_layout, push_label_values)
+from .model import Layout, load_model
 
 PREDICATES = ("p1", "p2", "near1", "near2")
-CUBE_HALF = 0.02            # cube half size (m): resting cubes' centres are this high
-MAX_DISPLACEMENT = 0.05     # end-effector displacement per control step (m)
-GOAL_RADIUS = 0.05          # p_i: cube i within this distance of goal i
-NEAR_RADIUS = 0.05          # near_i: end effector within this distance of the pushing spot
-BEHIND = 0.05               # the pushing spot's distance behind the cube centre
-REGION_LOW = np.array([0.4, -0.2])   # where cubes and goals are drawn (x, y)
-REGION_HIGH = np.array([0.7, 0.2])
-MIN_GAP = 0.08              # cubes and goals pairwise at least this far apart at reset
-LAYOUT_TRIES = 16           # candidate layouts per block; a reset draws LAYOUT_BLOCKS blocks
-LAYOUT_BLOCKS = 4
-CLEAR_BELOW = 2 * CUBE_HALF + 0.02  # a start below a cube's top plus this can meet a cube ...
-CLEARANCE = 0.08            # ... so its reset keeps cube centres this far (x, y) from the fingers
-WORKSPACE_LOW = np.array([0.25, -0.4, 0.015])  # box the end-effector target is clipped to
-WORKSPACE_HIGH = np.array([0.8, 0.4, 0.4])
-
 OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
        "object_pos": slice(7, 13), "object_vel": slice(13, 19), "goal": slice(19, 25)}
 OBS_DIM = 25
@@ -174,7 +160,7 @@ class PandaPush(environment.Environment):
 
     def reset_env(self, key: jax.Array, params: PandaParams):
         k_layout, k_yaw = jax.random.split(key)
-        cubes, goals = _draw_layout(k_layout, self.layout.home_pos[:2], self.clearance)
+        cubes, goals = draw_layout(k_layout, self.layout.home_pos[:2], self.clearance)
         yaw = jax.random.uniform(k_yaw, (2,), minval=-jnp.pi, maxval=jnp.pi)
         z = jnp.full((2, 1), CUBE_HALF)
         quat = jnp.stack([jnp.cos(yaw / 2), 0 * yaw, 0 * yaw, jnp.sin(yaw / 2)], -1)
@@ -237,13 +223,7 @@ class PandaPush(environment.Environment):
     def label_values(self, state: PandaState, params: PandaParams | None = None) -> jax.Array:
         """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (metres; > 0 when
         the predicate holds), the quantitative labels of DiRL's dense reward."""
-        cubes = self.cube_positions(state)
-        line = (state.goals - cubes).at[:, 2].set(0.0)
-        direction = line / jnp.maximum(jnp.linalg.norm(line, axis=-1, keepdims=True), 1e-6)
-        spot = cubes - BEHIND * direction
-        reached = GOAL_RADIUS - jnp.linalg.norm(state.goals - cubes, axis=-1)
-        near = NEAR_RADIUS - jnp.linalg.norm(state.ee.pos - spot, axis=-1)
-        return jnp.concatenate([reached, near])
+        return push_label_values(self.cube_positions(state), state.goals, state.ee.pos)
 
     def labels(self, state: PandaState, params: PandaParams | None = None) -> jax.Array:
         """bool[4] in ``predicate_names`` order."""
@@ -254,30 +234,13 @@ def control(layout: Layout, gains: IKGains, qpos, ee: EEFrame, action):
     """ctrl[9] of one control step: the arm's IK joint targets for the commanded displacement,
     then both fingers' targets. Takes the end-effector frame as arrays, so MJX (the env) and
     plain MuJoCo (tests) drive the arm through the same code."""
-    move = MAX_DISPLACEMENT * action[:3] / jnp.maximum(1.0, jnp.linalg.norm(action[:3]))
+    move = displacement(action[:3])
     target = jnp.clip(ee.pos + move, WORKSPACE_LOW, WORKSPACE_HIGH)
     arm = joint_targets(qpos[layout.arm_qpos], jnp.asarray(layout.home_qpos[layout.arm_qpos]),
                         layout.arm_low, layout.arm_high, ee.pos, ee.rot, ee.jacp, ee.jacr,
                         target, jnp.asarray(layout.home_rot), gains)
     fingers = jnp.where(action[3] > 0, 0.0, layout.finger_open)
     return jnp.concatenate([arm, jnp.full((2,), fingers)])
-
-
-def _draw_layout(key, ee_xy, clearance: float):
-    """(cubes[2, 2], goals[2, 2]) uniform in the region, pairwise >= MIN_GAP apart and the
-    cubes >= ``clearance`` from ``ee_xy``: the first valid one of LAYOUT_BLOCKS x LAYOUT_TRIES
-    candidates. A candidate is valid with probability 0.40 (0.29 with the clearance; measured
-    over 2e5 draws), so all 64 fail with probability under 1e-9; 16 alone failed once in 3,700
-    resets. The first block is the key's own 16-candidate draw, the reset of earlier versions,
-    so a layout they drew validly is drawn again; a clearance of 0 rejects nothing."""
-    blocks = [key] + [jax.random.fold_in(key, b) for b in range(1, LAYOUT_BLOCKS)]
-    points = jnp.concatenate([jax.random.uniform(k, (LAYOUT_TRIES, 4, 2), minval=REGION_LOW,
-                                                 maxval=REGION_HIGH) for k in blocks])
-    gaps = jnp.linalg.norm(points[:, :, None] - points[:, None], axis=-1)
-    clear = jnp.linalg.norm(points[:, :2] - jnp.asarray(ee_xy, jnp.float32), axis=-1)
-    ok = (gaps + jnp.eye(4) * MIN_GAP >= MIN_GAP).all((1, 2)) & (clear >= clearance).all(1)
-    chosen = points[jnp.argmax(ok)]
-    return chosen[:2], chosen[2:]
 
 
 def make(substeps: int = 8, max_steps: int = 100, start: str = "home"):

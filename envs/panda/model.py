@@ -19,9 +19,6 @@ FINGER_JOINTS = ("finger_left", "finger_right")
 CUBES = ("cube1", "cube2")
 TARGET_SITES = ("target1", "target2")
 EE_SITE = "ee"
-# start keyframes (the environment's ``start``): the end effector at the same x, y and
-# orientation, at these heights (m) above the table
-STARTS = {"home": 0.33, "low": 0.10, "push": 0.02}
 
 
 def load_model(path: Path | str = ASSET) -> mujoco.MjModel:
@@ -37,7 +34,7 @@ class Layout:
     finger_qpos: the two finger slides; cube_qpos: int[2, 7] each cube's free-joint qpos
     (position, quaternion); cube_dof: int[2, 3] each cube's linear-velocity dofs (world frame);
     arm_low / arm_high: joint limits; finger_open: the finger travel; home_qpos: the start
-    keyframe (``home``, or another of :data:`STARTS`), where every reset puts the arm and the
+    keyframe (``home``, or another of :data:`.layout.STARTS`), where every reset puts the arm and the
     posture the IK's null space keeps; home_pos, home_rot: the end-effector position [3] and
     orientation [3, 3] there (the controller holds that orientation: fingers down, closing along world y);
     home_jacp, home_jacr: its [3, 7] Jacobians over the arm joints there, so that a reset needs

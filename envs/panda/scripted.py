@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .core import BEHIND, CUBE_HALF, GOAL_RADIUS, MAX_DISPLACEMENT, OBS
+from .core import OBS
+from .layout import BEHIND, CUBE_HALF, GOAL_RADIUS, MAX_DISPLACEMENT
 
 TRAVEL_Z = 0.08       # height for moving over the cubes (their tops are at 0.04)
 ALIGNED = 0.02        # horizontal distance to the pushing spot that counts as in place

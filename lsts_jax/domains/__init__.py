@@ -10,3 +10,4 @@ from . import gridworld  # noqa: F401
 from . import turtlebot  # noqa: F401
 from . import search_rescue  # noqa: F401
 from . import panda  # noqa: F401
+from . import planar_push  # noqa: F401

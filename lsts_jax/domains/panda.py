@@ -29,13 +29,15 @@ def vector_features(obs):
     return obs[..., None, None, :], jnp.zeros(obs.shape[:-1] + (0,), obs.dtype)
 
 
-def _cube_goal(i: int, radius: float) -> GoalSpec:
-    """p_i for hindsight relabelling: cube i's position (3 floats of the achieved-goal slice)
-    against goal i (the matching 3 floats of the desired-goal slice of the observation)."""
-    from ..envs.panda import core
-    achieved = slice(core.ACHIEVED_GOAL.start + 3 * i, core.ACHIEVED_GOAL.start + 3 * i + 3)
-    desired = slice(core.DESIRED_GOAL.start + 3 * i, core.DESIRED_GOAL.start + 3 * i + 3)
-    return GoalSpec(lambda obs: obs[..., achieved], desired, radius)
+def cube_goals(achieved: slice, desired: slice, dim: int, radius: float) -> dict[str, GoalSpec]:
+    """``p1``, ``p2`` for hindsight relabelling: cube i's position (the i-th `dim` floats of the
+    observation's achieved-goal slice) against goal i (the matching floats of its desired-goal
+    slice), within `radius`."""
+    def goal(i: int) -> GoalSpec:
+        mine = slice(achieved.start + dim * i, achieved.start + dim * (i + 1))
+        return GoalSpec(lambda obs: obs[..., mine],
+                        slice(desired.start + dim * i, desired.start + dim * (i + 1)), radius)
+    return {f"p{i + 1}": goal(i) for i in range(2)}
 
 
 @register("panda", continuous=True)
@@ -45,12 +47,13 @@ def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "h
     0.10 m, where untrained exploration moves a cube in a few allocations, from home in none;
     ``push``: 0.02 m, pushing height, the cubes drawn clear of the fingers: docs/PANDA.md)."""
     from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
-    from ..envs.panda.core import GOAL_RADIUS
+    from ..envs.panda.core import ACHIEVED_GOAL, DESIRED_GOAL
+    from ..envs.panda.layout import GOAL_RADIUS
 
     env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start)
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
                   env.num_actions, vector_features, continuous=True,
-                  goals={f"p{i + 1}": _cube_goal(i, GOAL_RADIUS) for i in range(2)},
+                  goals=cube_goals(ACHIEVED_GOAL, DESIRED_GOAL, 3, GOAL_RADIUS),
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
                          "cpu_warning": CPU_WARNING,
                          "substeps": substeps, "control_dt_s": env.control_dt,

@@ -1,0 +1,122 @@
+"""Planar push (envs/planar_push, domain `planar_push`): Panda push's task with a point pusher.
+
+The layout and predicate rules are Panda's own (envs/panda/layout.py, tested with the MJX env in
+test_panda.py); here: the reset, the contact rule (a pushed cube moves along and touches, a
+missed one stays, cubes never overlap), the displacement limit, labels and their values, and
+the domain as the HER Student sees it.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from lsts_jax.domain import make_domain
+from lsts_jax.domains.panda import PANDA_SPEC
+from lsts_jax.envs.panda import layout
+from lsts_jax.envs.planar_push import core as P
+
+ENV, PARAMS = P.make()
+STEP = jax.jit(lambda s, a: ENV.step_env(jax.random.PRNGKey(0), s, a, PARAMS))
+
+
+def state(ee, cubes, goals):
+    return P.PlanarState(time=jnp.int32(0), ee=jnp.asarray(ee, jnp.float32),
+                         ee_vel=jnp.zeros(2), cubes=jnp.asarray(cubes, jnp.float32),
+                         cube_vel=jnp.zeros((2, 2)), goals=jnp.asarray(goals, jnp.float32))
+
+
+def run(s, action, steps):
+    for _ in range(steps):
+        _, s, _, _, _ = STEP(s, jnp.asarray(action, jnp.float32))
+    return s
+
+
+def test_reset_draws_panda_push_layouts():
+    obs, s = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(3), 256))
+    points = np.concatenate([np.asarray(s.cubes), np.asarray(s.goals)], 1)
+    assert ((points >= layout.REGION_LOW - 1e-6) & (points <= layout.REGION_HIGH + 1e-6)).all()
+    gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.eye(4)
+    assert (gaps >= layout.MIN_GAP - 1e-6).all()
+    assert (np.linalg.norm(np.asarray(s.cubes) - P.START_XY, axis=-1) >= layout.CLEARANCE - 1e-6).all()
+    np.testing.assert_allclose(np.asarray(s.ee), np.broadcast_to(P.START_XY, (256, 2)), atol=1e-6)
+    # no cube at its goal (near_i may hold: the cube can start behind itself, as in Panda's push start)
+    assert not np.asarray(jax.vmap(lambda x: ENV.labels(x, PARAMS))(s))[:, :2].any()
+    assert obs.shape == (256, P.OBS_DIM)
+    np.testing.assert_array_equal(obs[:, P.ACHIEVED_GOAL], np.asarray(s.cubes).reshape(256, 4))
+    np.testing.assert_array_equal(obs[:, P.DESIRED_GOAL], np.asarray(s.goals).reshape(256, 4))
+    again, _ = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(3), 256))
+    np.testing.assert_array_equal(obs, again)
+
+
+def test_a_push_along_the_line_carries_the_cube_to_its_goal():
+    """Pusher behind cube 1 on the line to its goal, full moves along it: the cube goes along,
+    touching the pusher, and p1 holds within the 20 cm at 5 cm a step; cube 2 stays put."""
+    s = state([0.45, 0.0], [[0.50, 0.0], [0.6, 0.15]], [[0.70, 0.0], [0.45, 0.15]])
+    for step in range(1, 6):
+        s = run(s, [1.0, 0.0], 1)
+        ee, cubes = np.asarray(s.ee), np.asarray(s.cubes)
+        np.testing.assert_allclose(np.linalg.norm(cubes[0] - ee), P.PUSHER_RADIUS + layout.CUBE_HALF,
+                                   atol=1e-5)
+        np.testing.assert_allclose(cubes[0, 1], 0.0, atol=1e-6)
+        np.testing.assert_allclose(cubes[1], [0.6, 0.15], atol=1e-7)
+    np.testing.assert_allclose(np.asarray(s.ee), [0.70, 0.0], atol=1e-6)
+    labels = np.asarray(ENV.labels(s, PARAMS))
+    assert labels[0] and not labels[1]
+    np.testing.assert_allclose(np.asarray(s.cube_vel)[0], [1.25, 0.0], atol=1e-4)  # 5 cm / 40 ms
+
+
+def test_a_miss_or_a_retreat_leaves_the_cubes_where_they_are():
+    start = state([0.45, 0.0], [[0.50, 0.031], [0.5, -0.2]], [[0.7, 0.0], [0.7, -0.2]])
+    missed = run(start, [1.0, 0.0], 3)       # passes 3.1 cm from the centre: over 1 + 2 cm
+    np.testing.assert_array_equal(np.asarray(missed.cubes), np.asarray(start.cubes))
+    grazed = run(start.replace(cubes=start.cubes.at[0, 1].set(0.02)), [1.0, 0.0], 3)
+    assert 0.0 < np.abs(np.asarray(grazed.cubes)[0, 1] - 0.02).max()    # moved sideways
+    away = run(start, [-1.0, 0.0], 3)
+    np.testing.assert_array_equal(np.asarray(away.cubes), np.asarray(start.cubes))
+
+
+def test_a_pushed_cube_pushes_the_other_and_they_never_overlap():
+    s = state([0.40, 0.0], [[0.45, 0.0], [0.52, 0.0]], [[0.7, 0.3], [0.7, -0.3]])
+    for _ in range(6):
+        s = run(s, [1.0, 0.0], 1)
+        cubes = np.asarray(s.cubes)
+        assert np.linalg.norm(cubes[0] - cubes[1]) >= 2 * layout.CUBE_HALF - 1e-5
+    assert np.asarray(s.cubes)[1, 0] > 0.6                # cube 2 went along
+
+
+def test_moves_are_at_most_five_centimetres_and_stay_in_the_workspace():
+    s = state([0.5, 0.0], [[0.7, 0.3], [0.7, -0.3]], [[0.45, 0.3], [0.45, -0.3]])
+    moved = run(s, [1.0, 1.0], 1)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(moved.ee) - [0.5, 0.0]),
+                               layout.MAX_DISPLACEMENT, atol=1e-6)
+    far = run(s, [-1.0, 0.0], 20)
+    np.testing.assert_allclose(np.asarray(far.ee), [layout.WORKSPACE_LOW[0], 0.0], atol=1e-6)
+
+
+def test_label_values_are_panda_s_definitions():
+    """p_i: radius minus the cube's distance to its goal; near_i: the pusher within NEAR_RADIUS
+    of the spot BEHIND the cube on the line from its goal."""
+    s = state([0.45, 0.0], [[0.50, 0.0], [0.6, 0.1]], [[0.52, 0.0], [0.6, 0.3]])
+    values = np.asarray(ENV.label_values(s, PARAMS))
+    np.testing.assert_allclose(values[:2], [layout.GOAL_RADIUS - 0.02, layout.GOAL_RADIUS - 0.2],
+                               atol=1e-6)
+    np.testing.assert_allclose(values[2], layout.NEAR_RADIUS - 0.0, atol=1e-6)  # spot (0.45, 0)
+    spot2 = np.array([0.6, 0.1 - layout.BEHIND])
+    np.testing.assert_allclose(values[3], layout.NEAR_RADIUS - np.linalg.norm(spot2 - [0.45, 0.0]),
+                               atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(ENV.labels(s, PARAMS)), values > 0)
+
+
+def test_the_domain_relabels_cube_positions_like_panda():
+    d = make_domain("planar_push")
+    assert d.spec == PANDA_SPEC
+    assert d.continuous and d.num_actions == 2 and d.notes["allocated"] == 50
+    obs, _ = d.reset(jax.random.PRNGKey(0))
+    for i, name in enumerate(("p1", "p2")):
+        g = d.goals[name]
+        np.testing.assert_array_equal(g.achieved(obs), obs[4 + 2 * i: 6 + 2 * i])
+        np.testing.assert_array_equal(obs[g.desired], obs[12 + 2 * i: 14 + 2 * i])
+        assert g.threshold == layout.GOAL_RADIUS
+    with pytest.raises(TypeError):
+        make_domain("planar_push", start="home")   # no arm, so no start keyframes
