@@ -88,8 +88,8 @@ class RunConfig:
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
     # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo,
-    # her_batches and her_batch_size) | auto: her for continuous domains (the paper's choice
-    # for Panda), else ppo
+    # her_batches, her_batch_size and her_hidden) | auto: her for continuous domains (the
+    # paper's choice for Panda), else ppo
     student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # HER: gradient steps per cycle of num_envs x 50 steps (baselines' n_batches, 40 for its 38
@@ -98,6 +98,8 @@ class RunConfig:
     # HER: samples per gradient step and learner (baselines: 256 on each of 19 MPI workers,
     # whose gradients are averaged: 4864 a step)
     her_batch_size: int = _HER.batch_size
+    # HER: actor and critic layer widths (baselines: 3 x 256)
+    her_hidden: tuple = field(default=_HER.hidden)
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
@@ -178,8 +180,9 @@ class RunConfig:
         if self.recurrent and self.num_envs % self.minibatches:
             bad("minibatches", self.minibatches, "must divide num_envs with --recurrent (a "
                 "minibatch holds whole env sequences)")
-        if not self.hidden or any(int(h) < 1 for h in self.hidden):
-            bad("hidden", self.hidden, "must be positive layer widths like 64,64")
+        for name in ("hidden", "her_hidden"):
+            if not getattr(self, name) or any(int(h) < 1 for h in getattr(self, name)):
+                bad(name, getattr(self, name), "must be positive layer widths like 64,64")
         return self
 
     def domain_kwargs(self) -> dict:
@@ -224,7 +227,8 @@ class RunConfig:
 
     def her(self) -> HERConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window,
-                         batches_per_cycle=self.her_batches, batch_size=self.her_batch_size)
+                         batches_per_cycle=self.her_batches, batch_size=self.her_batch_size,
+                         hidden=tuple(int(h) for h in self.her_hidden))
 
     def ppo(self) -> PPOConfig:
         same = ({f.name for f in fields(PPOConfig)}
@@ -238,7 +242,7 @@ class RunConfig:
         only for the gridworld: the other domains have one building each, and a search and
         rescue run's file saying `map: nine_rooms` (the field's default) would mislead."""
         d = dataclasses.asdict(self)
-        d["hidden"] = list(self.hidden)
+        d["hidden"], d["her_hidden"] = list(self.hidden), list(self.her_hidden)
         if self.domain != "gridworld":
             del d["map"]
         return d
@@ -246,7 +250,8 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: dict) -> RunConfig:
         """The configuration that `to_dict` recorded as `d` (what `--resume` rebuilds)."""
-        return cls(**{**d, "hidden": tuple(d["hidden"])})
+        return cls(**{**d, "hidden": tuple(d["hidden"]),
+                      "her_hidden": tuple(d.get("her_hidden", HERConfig.hidden))})
 
 
 _TYPES = get_type_hints(RunConfig)

@@ -272,12 +272,15 @@ def test_sac_her_learns_the_point_mass():
 
 
 def test_run_options_reach_the_her_config():
-    """--num-envs, --her-batches and --her-batch-size set the HER Student's envs per trial,
-    gradient steps per cycle and samples per step (what trades interactions per second against
-    learning per interaction)."""
+    """--num-envs, --her-batches, --her-batch-size and --her-hidden set the HER Student's envs
+    per trial, gradient steps per cycle, samples per step (what trades interactions per second
+    against learning per interaction) and network widths."""
     cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80",
-                           "--her-batch-size", "1024"])
-    assert (cfg.her().num_envs, cfg.her().batches_per_cycle, cfg.her().batch_size) == (64, 80, 1024)
+                           "--her-batch-size", "1024", "--her-hidden", "128,128"])
+    her = cfg.her()
+    assert (her.num_envs, her.batches_per_cycle, her.batch_size, her.hidden) == (
+        64, 80, 1024, (128, 128))
+    assert cfg.from_dict(cfg.to_dict()) == cfg       # what --resume rebuilds
     default = parse_config([])[0].her()
-    assert (default.batches_per_cycle, default.batch_size) == (HERConfig().batches_per_cycle,
-                                                               HERConfig().batch_size)
+    assert (default.batches_per_cycle, default.batch_size, default.hidden) == (
+        HERConfig().batches_per_cycle, HERConfig().batch_size, HERConfig().hidden)

@@ -120,3 +120,23 @@ def test_the_domain_relabels_cube_positions_like_panda():
         assert g.threshold == layout.GOAL_RADIUS
     with pytest.raises(TypeError):
         make_domain("planar_push", start="home")   # no arm, so no start keyframes
+
+
+def test_the_touch_layout_puts_cube_1_in_front_of_the_pusher():
+    env, params = P.make(layout="touch")
+    _, s = jax.vmap(lambda k: env.reset_env(k, params))(jax.random.split(jax.random.PRNGKey(4), 256))
+    cubes, goals = np.asarray(s.cubes), np.asarray(s.goals)
+    front = cubes[:, 0] - P.START_XY
+    np.testing.assert_allclose(np.linalg.norm(front, axis=-1), P.TOUCH_GAP, atol=1e-6)
+    assert (front[:, 0] >= -1e-6).all()                           # into the region
+    beyond = goals[:, 0] - cubes[:, 0]
+    far = np.linalg.norm(beyond, axis=-1)
+    assert ((far >= P.TOUCH_GOAL[0] - 1e-6) & (far <= P.TOUCH_GOAL[1] + 1e-6)).all()
+    turn = np.arccos(np.clip(np.sum(beyond * front, -1) / (far * P.TOUCH_GAP), -1, 1))
+    assert (turn <= P.TOUCH_TURN + 1e-4).all()
+    _, region = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(4), 256))
+    np.testing.assert_array_equal(cubes[:, 1], np.asarray(region.cubes)[:, 1])  # cube 2 as drawn
+    moved = run(jax.tree.map(lambda x: x[0], s), np.asarray(front[0]) / P.TOUCH_GAP, 1)
+    assert np.linalg.norm(np.asarray(moved.cubes)[0] - cubes[0, 0]) > 0.04  # one move pushes it
+    with pytest.raises(ValueError, match="layout must be one of"):
+        P.make(layout="corner")

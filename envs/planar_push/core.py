@@ -14,6 +14,11 @@ cubes stay on the table (clipped to TABLE_LOW .. TABLE_HIGH). So a cube moves on
 never slides on and never tumbles: simpler than the arm's physics (docs/PANDA.md, "Known behaviour": light cubes struck fast slide on), which is what this
 environment is for: where the learner fails here, the arm's physics is not the reason.
 
+``layout="touch"`` is a diagnostic start: cube 1 begins 4 cm in front of the pusher, in a
+random direction into the region (its contact distance is 3 cm, so most moves that way push
+it), and goal 1 TOUCH_GOAL away beyond it, within TOUCH_TURN of the same direction; cube 2 and
+goal 2 as drawn. It removes the search for the cube, leaving the pushing to be learnt.
+
 Action: float[2] in [-1, 1], (dx, dy) times 5 cm shrunk to a norm of at most 5 cm; the target
 is clipped to the workspace's x, y. Observation float32[16], the slices in :data:`OBS`: pusher
 position and velocity, both cubes' positions and velocities, both goals (Panda's vector without
@@ -37,6 +42,10 @@ PREDICATES = ("p1", "p2", "near1", "near2")
 PUSHER_RADIUS = 0.01        # the fingertips' half width (m)
 SUBSTEPS = 5                # contact resolution per control step: 1 cm parts of a full move
 CONTROL_DT = 0.04           # seconds per control step (Panda's 8 x 5 ms)
+LAYOUTS = ("region", "touch")
+TOUCH_GAP = 0.04            # layout "touch": cube 1's centre this far from the pusher's ...
+TOUCH_GOAL = (0.10, 0.20)   # ... and goal 1 this far beyond it (m),
+TOUCH_TURN = 0.5            # ... within this many radians of the pusher-to-cube direction
 START_XY = np.array([0.4466, 0.0])   # Panda's end effector x, y at every start keyframe
 TABLE_LOW = np.array([-0.1, -0.55])  # the table top (Panda's plane geom)
 TABLE_HIGH = np.array([0.9, 0.55])
@@ -86,16 +95,22 @@ def resolve(ee, cubes):
 class PlanarPush(environment.Environment):
     """The push-two-cubes task in the plane (module docstring)."""
 
-    def __init__(self, max_steps: int = 100):
+    def __init__(self, max_steps: int = 100, layout: str = "region"):
         super().__init__()
-        self.max_steps = max_steps
+        if layout not in LAYOUTS:
+            raise ValueError(f"planar_push: layout must be one of {', '.join(LAYOUTS)}, "
+                             f"got {layout!r}")
+        self.max_steps, self.layout = max_steps, layout
         self.predicate_names = PREDICATES
 
     def __eq__(self, other):
-        return type(other) is type(self) and self.max_steps == other.max_steps
+        return type(other) is type(self) and self._key() == other._key()
 
     def __hash__(self):
-        return hash((type(self), self.max_steps))
+        return hash(self._key())
+
+    def _key(self):
+        return self.max_steps, self.layout
 
     @property
     def name(self) -> str:
@@ -118,6 +133,14 @@ class PlanarPush(environment.Environment):
     def reset_env(self, key: jax.Array, params: PlanarParams):
         cubes, goals = draw_layout(key, START_XY, CLEARANCE)
         ee = jnp.asarray(START_XY, jnp.float32)
+        if self.layout == "touch":
+            k_dir, k_turn, k_far = jax.random.split(jax.random.fold_in(key, 1), 3)
+            toward = jax.random.uniform(k_dir, (), minval=-jnp.pi / 2, maxval=jnp.pi / 2)
+            turn = toward + jax.random.uniform(k_turn, (), minval=-TOUCH_TURN, maxval=TOUCH_TURN)
+            cube = ee + TOUCH_GAP * jnp.stack([jnp.cos(toward), jnp.sin(toward)])
+            far = jax.random.uniform(k_far, (), minval=TOUCH_GOAL[0], maxval=TOUCH_GOAL[1])
+            cubes = cubes.at[0].set(cube)
+            goals = goals.at[0].set(cube + far * jnp.stack([jnp.cos(turn), jnp.sin(turn)]))
         state = PlanarState(time=jnp.int32(0), ee=ee, ee_vel=jnp.zeros(2), cubes=cubes,
                             cube_vel=jnp.zeros((2, 2)), goals=goals)
         return self.get_obs(state), state
@@ -153,7 +176,7 @@ class PlanarPush(environment.Environment):
         return self.label_values(state, params) > 0
 
 
-def make(max_steps: int = 100):
+def make(max_steps: int = 100, layout: str = "region"):
     """(env, params) of the planar push task."""
-    env = PlanarPush(max_steps=max_steps)
+    env = PlanarPush(max_steps=max_steps, layout=layout)
     return env, env.default_params

@@ -12,11 +12,13 @@ from .panda import PANDA_SPEC, STEPS_PER_SUBTASK, cube_goals, vector_features
 
 
 @register("planar_push", continuous=True)
-def planar_push(allocated: int = STEPS_PER_SUBTASK) -> Domain:
-    """The push-two-cubes task in the plane; ``allocated`` control steps per sub-task."""
-    env = P.PlanarPush(max_steps=2 * allocated)
+def planar_push(allocated: int = STEPS_PER_SUBTASK, layout: str = "region") -> Domain:
+    """The push-two-cubes task in the plane; ``allocated`` control steps per sub-task;
+    ``layout`` ``region`` (Panda's resets) or ``touch`` (cube 1 in front of the pusher: the
+    pushing without the search for the cube, envs/planar_push/core.py)."""
+    env = P.PlanarPush(max_steps=2 * allocated, layout=layout)
     return Domain("planar_push", env, env.default_params, tuple(env.predicate_names),
                   PANDA_SPEC, env.num_actions, vector_features, continuous=True,
                   goals=cube_goals(P.ACHIEVED_GOAL, P.DESIRED_GOAL, 2, GOAL_RADIUS),
                   notes={"allocated": allocated, "action": "continuous Box(2) in [-1, 1]",
-                         "control_dt_s": P.CONTROL_DT})
+                         "control_dt_s": P.CONTROL_DT, "layout": layout})
