@@ -51,12 +51,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 from flax import struct
-from gymnax.environments import environment, spaces
+from gymnax.environments import environment
 from mujoco import mjx
 
 from .ik import IKGains, joint_targets
 from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW,
-                     STARTS, displacement, draw_layout, push_label_values)
+                     STARTS, PushEnvironment, displacement, draw_layout,
+                     push_label_values)
 from .model import Layout, load_model
 
 PREDICATES = ("p1", "p2", "near1", "near2")
@@ -105,9 +106,11 @@ class PandaParams:
     max_steps_in_episode: int = 100
 
 
-class PandaPush(environment.Environment):
+class PandaPush(PushEnvironment):
     """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
     keyframe every reset puts the arm in."""
+
+    num_actions, obs_dim, params_class = 4, OBS_DIM, PandaParams
 
     def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None,
                  start: str = "home"):
@@ -122,14 +125,6 @@ class PandaPush(environment.Environment):
         self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
         self.predicate_names = PREDICATES
 
-    # gymnax jits with ``self`` static: envs of one configuration compile to identical code
-    # (they all load the same asset), so equality by value lets them share one compile.
-    def __eq__(self, other):
-        return type(other) is type(self) and self._key() == other._key()
-
-    def __hash__(self):
-        return hash(self._key())
-
     def _key(self):
         return self.substeps, self.max_steps, self.gains, self.start
 
@@ -141,20 +136,6 @@ class PandaPush(environment.Environment):
     def control_dt(self) -> float:
         """Seconds of simulated time per control step."""
         return self.substeps * float(self.mj_model.opt.timestep)
-
-    @property
-    def num_actions(self) -> int:
-        return 4
-
-    @property
-    def default_params(self) -> PandaParams:
-        return PandaParams(max_steps_in_episode=self.max_steps)
-
-    def action_space(self, params: PandaParams | None = None) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, (4,), jnp.float32)
-
-    def observation_space(self, params: PandaParams | None = None) -> spaces.Box:
-        return spaces.Box(-jnp.inf, jnp.inf, (OBS_DIM,), jnp.float32)
 
     # -- states --------------------------------------------------------------------------------
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+from gymnax.environments import environment, spaces
 
 # start keyframes (the environment's ``start``, envs/assets/panda_push.xml): the end effector
 # at the same x, y and orientation, at these heights (m) above the table
@@ -30,6 +31,37 @@ CLEAR_BELOW = 2 * CUBE_HALF + 0.02  # a start below a cube's top plus this can m
 CLEARANCE = 0.08            # ... so its reset keeps cube centres this far (x, y) from the fingers
 WORKSPACE_LOW = np.array([0.25, -0.4, 0.015])  # box the end-effector target is clipped to
 WORKSPACE_HIGH = np.array([0.8, 0.4, 0.4])
+
+
+class PushEnvironment(environment.Environment):
+    """What both push environments share apart from their bodies: equality by configuration
+    (gymnax jits with ``self`` static, so equal environments share one compile), an action in
+    Box(-1, 1) of ``num_actions``, an unbounded observation of ``obs_dim`` floats, and params
+    of ``params_class`` holding the time limit ``self.max_steps``. Subclasses set those three
+    class attributes and ``_key()`` (their configuration)."""
+
+    num_actions: int
+    obs_dim: int
+    params_class: type
+
+    def _key(self):
+        raise NotImplementedError
+
+    def __eq__(self, other):
+        return type(other) is type(self) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
+    @property
+    def default_params(self):
+        return self.params_class(max_steps_in_episode=self.max_steps)
+
+    def action_space(self, params=None) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (self.num_actions,), jnp.float32)
+
+    def observation_space(self, params=None) -> spaces.Box:
+        return spaces.Box(-jnp.inf, jnp.inf, (self.obs_dim,), jnp.float32)
 
 
 def displacement(action: jax.Array) -> jax.Array:

@@ -33,10 +33,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from gymnax.environments import environment, spaces
+from gymnax.environments import environment
 
-from ..panda.layout import (CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW, displacement,
-                            draw_layout, push_label_values)
+from ..panda.layout import (CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW,
+                            PushEnvironment, displacement, draw_layout, push_label_values)
 
 PREDICATES = ("p1", "p2", "near1", "near2")
 PUSHER_RADIUS = 0.01        # the fingertips' half width (m)
@@ -92,8 +92,10 @@ def resolve(ee, cubes):
     return jnp.clip(cubes, TABLE_LOW, TABLE_HIGH)
 
 
-class PlanarPush(environment.Environment):
+class PlanarPush(PushEnvironment):
     """The push-two-cubes task in the plane (module docstring)."""
+
+    num_actions, obs_dim, params_class = 2, OBS_DIM, PlanarParams
 
     def __init__(self, max_steps: int = 100, layout: str = "region"):
         super().__init__()
@@ -103,32 +105,12 @@ class PlanarPush(environment.Environment):
         self.max_steps, self.layout = max_steps, layout
         self.predicate_names = PREDICATES
 
-    def __eq__(self, other):
-        return type(other) is type(self) and self._key() == other._key()
-
-    def __hash__(self):
-        return hash(self._key())
-
     def _key(self):
         return self.max_steps, self.layout
 
     @property
     def name(self) -> str:
         return "PlanarPush"
-
-    @property
-    def num_actions(self) -> int:
-        return 2
-
-    @property
-    def default_params(self) -> PlanarParams:
-        return PlanarParams(max_steps_in_episode=self.max_steps)
-
-    def action_space(self, params: PlanarParams | None = None) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, (2,), jnp.float32)
-
-    def observation_space(self, params: PlanarParams | None = None) -> spaces.Box:
-        return spaces.Box(-jnp.inf, jnp.inf, (OBS_DIM,), jnp.float32)
 
     def reset_env(self, key: jax.Array, params: PlanarParams):
         cubes, goals = draw_layout(key, START_XY, CLEARANCE)
