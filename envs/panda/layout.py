@@ -1,5 +1,6 @@
 """What Panda push's task is, apart from the arm: sizes, the table region, the reset layout, the
-commanded displacement and the predicates' geometry.
+commanded displacement, the predicates' geometry, and the gymnax plumbing of a push environment
+(`PushEnvironment`).
 
 Plain ``jax.numpy`` without MuJoCo, so that the planar surrogate (envs/planar_push: the same
 task with a point pusher, no arm and no physics engine) shares every number and rule here with
