@@ -139,9 +139,9 @@ def main(argv=None):
               "policy": "HERStudent exploration around an actor output of zero"}
     rows = []
     for i, (keyframe, h) in enumerate(starts):  # written after every start: a cut-off run
-        env, params, step, obs_layout = stepper(keyframe)      # keeps its rows
-        row = explore_from(env, params, step, obs_layout, h, args.episodes, args.steps, args.descend, cfg,
-                           jax.random.fold_in(jax.random.key(args.seed), i))
+        env, params, step, obs_layout = stepper(keyframe)  # keeps its rows
+        row = explore_from(env, params, step, obs_layout, h, args.episodes, args.steps,
+                           args.descend, cfg, jax.random.fold_in(jax.random.key(args.seed), i))
         rows.append({"start": args.heights[i], **row})
         runio.write_json(str(out), {"benchmark": "panda_exploration", "created": created,
                                     "config": config, **runio.provenance(), "rows": rows})

@@ -55,12 +55,11 @@ from gymnax.environments import environment
 from mujoco import mjx
 
 from .ik import IKGains, joint_targets
-from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW,
-                     STARTS, PushEnvironment, displacement, draw_layout,
+from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, PREDICATES, WORKSPACE_HIGH,
+                     WORKSPACE_LOW, STARTS, PushEnvironment, displacement, draw_layout,
                      push_label_values)
 from .model import Layout, load_model
 
-PREDICATES = ("p1", "p2", "near1", "near2")
 OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
        "object_pos": slice(7, 13), "object_vel": slice(13, 19), "goal": slice(19, 25)}
 OBS_DIM = 25

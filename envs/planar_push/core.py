@@ -11,8 +11,9 @@ Contact is quasi-static, resolved in SUBSTEPS equal parts of each control step: 
 pusher's part of the move, a cube it overlaps is moved out along the line of centres until the
 two touch, then the cube nearer to the pusher moves the other one out of its way the same way;
 cubes stay on the table (clipped to TABLE_LOW .. TABLE_HIGH). So a cube moves only while pushed,
-never slides on and never tumbles: simpler than the arm's physics (docs/PANDA.md, "Known behaviour": light cubes struck fast slide on), which is what this
-environment is for: where the learner fails here, the arm's physics is not the reason.
+never slides on and never tumbles: simpler than the arm's physics (docs/PANDA.md, "Known
+behaviour": light cubes struck fast slide on), which is what this environment is for: where
+the learner fails here, the arm's physics is not the reason.
 
 ``layout="touch"`` is a diagnostic start: cube 1 begins 4 cm in front of the pusher, in a
 random direction into the region (its contact distance is 3 cm, so most moves that way push
@@ -35,10 +36,9 @@ import numpy as np
 from flax import struct
 from gymnax.environments import environment
 
-from ..panda.layout import (CLEARANCE, CUBE_HALF, WORKSPACE_HIGH, WORKSPACE_LOW,
+from ..panda.layout import (CLEARANCE, CUBE_HALF, PREDICATES, WORKSPACE_HIGH, WORKSPACE_LOW,
                             PushEnvironment, displacement, draw_layout, push_label_values)
 
-PREDICATES = ("p1", "p2", "near1", "near2")
 PUSHER_RADIUS = 0.01        # the fingertips' half width (m)
 SUBSTEPS = 5                # contact resolution per control step: 1 cm parts of a full move
 CONTROL_DT = 0.04           # seconds per control step (Panda's 8 x 5 ms)
