@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test,mjx   # mjx: MuJoCo + MJX for the Panda domain, so that CI checks it too
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda gpu-wheels clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda bench-planar-push gpu-wheels clean
 
 install: $(STAMP)
 
@@ -66,6 +66,11 @@ bench-panda-env: $(STAMP)
 # LSTS, DiRL^c, LFS with the HER Student on Panda push, 5 trials (GPU; BENCH_ARGS=--small: smoke)
 bench-panda: $(STAMP)
 	$(PY) benchmarks/bench_panda.py $(BENCH_ARGS)
+
+# The same three methods on the planar surrogate of Panda push, 5 trials (CPU, about 1.5 h;
+# BENCH_ARGS=--small: smoke); benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}
+bench-planar-push: $(STAMP)
+	$(PY) benchmarks/bench_planar_push.py $(BENCH_ARGS)
 
 # The wheels the GPU machine installs (benchmarks/gpu_run.sh): .whl/{gridbench,mjx,pkg}
 gpu-wheels:

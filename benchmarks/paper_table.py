@@ -64,12 +64,15 @@ def curve_on_grid(npz, grid, final_success, stopped_at):
     """Per-trial whole-task success at the interactions in `grid`: the last curve point at or
     before each x; from where a trial stopped (converged, out of budget, or DiRL's search
     ended), its final evaluation, since its policies no longer change (the curve's last point
-    can predate the stop: a DiRL^c path found at the stop would otherwise never show)."""
-    xs, ys = npz["eval_interactions"], npz["eval_success"]        # [n_points, trials]
-    out = np.zeros((xs.shape[1], len(grid)))
-    for i in range(xs.shape[1]):
-        idx = np.searchsorted(xs[:, i], grid, side="right") - 1
-        out[i] = np.where(idx >= 0, ys[np.maximum(idx, 0), i], 0.0)
+    can predate the stop: a DiRL^c path found at the stop would otherwise never show). A run
+    that stopped before its first evaluation (a smoke run's budget) has no curve points."""
+    out = np.zeros((len(final_success), len(grid)))
+    if "eval_interactions" in npz:
+        xs, ys = npz["eval_interactions"], npz["eval_success"]    # [n_points, trials]
+        for i in range(len(out)):
+            idx = np.searchsorted(xs[:, i], grid, side="right") - 1
+            out[i] = np.where(idx >= 0, ys[np.maximum(idx, 0), i], 0.0)
+    for i in range(len(out)):
         out[i, grid >= stopped_at[i]] = final_success[i]
     return out
 

@@ -47,6 +47,14 @@ def test_a_stopped_trial_reads_its_final_evaluation_converged_or_not():
     np.testing.assert_allclose(got, [[0.0, 0.2, 0.9, 0.9], [0.0, 0.5, 0.5, 0.1]])
 
 
+def test_a_run_stopped_before_its_first_evaluation_has_a_curve():
+    """A smoke run's budget can end before the first evaluation: curves.npz then has no curve
+    points, and the curve is 0 until the stop and the final evaluation after it."""
+    got = paper_table.curve_on_grid({}, np.array([50, 100, 150]), final_success=np.array([0.5]),
+                                    stopped_at=np.array([100]))
+    np.testing.assert_allclose(got, [[0.0, 0.5, 0.5]])
+
+
 def test_table_files(built):
     root, calls = built
     assert calls == ["lfs", "lfs"]

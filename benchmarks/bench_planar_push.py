@@ -1,0 +1,38 @@
+"""bench_panda's comparison on the planar surrogate of Panda push (`--domain planar_push`):
+LSTS, DiRL^c and LFS x 5 trials with the HER Student, on a CPU in about half an hour a row.
+
+    python benchmarks/bench_planar_push.py            # 5 trials, budget 1.5e6 (CPU)
+    python benchmarks/bench_planar_push.py --small    # a smoke run: 1 trial, 2e3 interactions
+
+MJX is too slow on a CPU to learn the arm there, and no GPU probe of the arm has learnt yet
+(docs/PANDA.md); the surrogate shares the arm task's geometry and rules (envs/panda/layout.py)
+and asks of the methods what bench_panda asks. Every row runs the settings under which the
+surrogate first learnt the whole task (docs/PANDA.md, "Planar push"): the helper spec
+`achieve near1 ; achieve p1 ; achieve near2 ; achieve p2` (the pusher reaches behind a cube,
+then pushes it), 8 envs and a 64x64 HER network. Writes
+benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+try:
+    from benchmarks.bench_panda import PANDA
+    from benchmarks.paper_table import main
+except ImportError:      # run as a script: benchmarks/ itself is on the path
+    from bench_panda import PANDA
+    from paper_table import main
+
+SETTINGS = ("--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
+            "--num-envs", "8", "--her-hidden", "64,64")
+
+PLANAR_PUSH = dataclasses.replace(
+    PANDA, name="bench_planar_push", domain="planar_push",
+    rows={m: (m, SETTINGS) for m, _ in PANDA.rows.values()},
+    full=(5, 1.5e6, 5e5), title="Planar push (Panda surrogate)",
+    paper_note="no paper numbers: the surrogate is this project's (the paper's Panda figure: "
+               "LSTS reaches its threshold 5e5 interactions before DiRL^c).")
+
+if __name__ == "__main__":
+    main(PLANAR_PUSH)
