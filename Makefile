@@ -67,10 +67,10 @@ bench-panda-env: $(STAMP)
 bench-panda: $(STAMP)
 	$(PY) benchmarks/bench_panda.py $(BENCH_ARGS)
 
-# The same three methods on the planar surrogate of Panda push, 5 trials (CPU, about 1.5 h;
+# The same three methods on the planar surrogate of Panda push, 5 trials (CPU, about an hour;
 # BENCH_ARGS=--small: smoke); benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}
 bench-planar-push: $(STAMP)
-	$(PY) benchmarks/bench_planar_push.py $(BENCH_ARGS)
+	$(PY) benchmarks/bench_planar_push.py --jobs 3 $(BENCH_ARGS)
 
 # The wheels the GPU machine installs (benchmarks/gpu_run.sh): .whl/{gridbench,mjx,pkg}
 gpu-wheels:

@@ -1,7 +1,7 @@
 """bench_panda's comparison on the planar surrogate of Panda push (`--domain planar_push`):
-LSTS, DiRL^c and LFS x 5 trials with the HER Student, on a CPU in about half an hour a row.
+LSTS, DiRL^c and LFS x 5 trials with the HER Student, on a CPU in about an hour (--jobs 3).
 
-    python benchmarks/bench_planar_push.py            # 5 trials, budget 1.5e6 (CPU)
+    python benchmarks/bench_planar_push.py --jobs 3   # 5 trials, budget 2.5e6 (CPU)
     python benchmarks/bench_planar_push.py --small    # a smoke run: 1 trial, 2e3 interactions
 
 MJX is too slow on a CPU to learn the arm there, and no GPU probe of the arm has learnt yet
@@ -30,7 +30,7 @@ SETTINGS = ("--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
 PLANAR_PUSH = dataclasses.replace(
     PANDA, name="bench_planar_push", domain="planar_push",
     rows={m: (m, SETTINGS) for m, _ in PANDA.rows.values()},
-    full=(5, 1.5e6, 5e5), title="Planar push (Panda surrogate)",
+    full=(5, 2.5e6, 5e5), title="Planar push (Panda surrogate)",
     paper_note="no paper numbers: the surrogate is this project's (the paper's Panda figure: "
                "LSTS reaches its threshold 5e5 interactions before DiRL^c).")
 
