@@ -1,5 +1,6 @@
 """bench_panda's comparison on the planar surrogate of Panda push (`--domain planar_push`):
-LSTS, DiRL^c and LFS x 5 trials with the HER Student, on a CPU in about an hour (--jobs 3).
+LSTS, DiRL^c and LFS x 5 trials with the HER Student, on a CPU in about an hour (--jobs 3;
+64 min on 2 cores).
 
     python benchmarks/bench_planar_push.py --jobs 3   # 5 trials, budget 2.5e6 (CPU)
     python benchmarks/bench_planar_push.py --small    # a smoke run: 1 trial, 2e3 interactions
@@ -9,7 +10,10 @@ MJX is too slow on a CPU to learn the arm there, and no GPU probe of the arm has
 and asks of the methods what bench_panda asks. Every row runs the settings under which the
 surrogate first learnt the whole task (docs/PANDA.md, "Planar push"): the helper spec
 `achieve near1 ; achieve p1 ; achieve near2 ; achieve p2` (the pusher reaches behind a cube,
-then pushes it), 8 envs and a 64x64 HER network. Writes
+then pushes it), 8 envs and a 64x64 HER network. Time-to-threshold at 50 % whole-task
+success, not bench_panda's 90 %: LSTS stops training an edge once it converges, and its
+converged trials of the 1.5e6 run ended at 0.75-0.87 from S0, so no mean curve crosses 90 %
+(`--threshold` sets it). Writes
 benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}.
 """
 
@@ -30,7 +34,7 @@ SETTINGS = ("--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
 PLANAR_PUSH = dataclasses.replace(
     PANDA, name="bench_planar_push", domain="planar_push",
     rows={m: (m, SETTINGS) for m, _ in PANDA.rows.values()},
-    full=(5, 2.5e6, 5e5), title="Planar push (Panda surrogate)",
+    full=(5, 2.5e6, 5e5), title="Planar push (Panda surrogate)", threshold=0.5,
     paper_note="no paper numbers: the surrogate is this project's (the paper's Panda figure: "
                "LSTS reaches its threshold 5e5 interactions before DiRL^c).")
 

@@ -295,8 +295,12 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
                      f"{reported} | "
                      f"{p_succ if p_succ is not None else '-'} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
-    lines += ["", f"Time to threshold ({threshold:.0%} whole-task success, mean curves): "
-              + (", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or "not reached"),
+    # a difference needs both ends: say which end is missing
+    gaps = ", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or (
+        "no baseline's mean curve crosses it" if any(cross.get(m) is not None
+                                                     for m in ("lsts", "lsts_ct"))
+        else "not reached")
+    lines += ["", f"Time to threshold ({threshold:.0%} whole-task success, mean curves): " + gaps,
               "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", ""]
     lines += (["| row | t | p |", "|---|---:|---:|"]
               + [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
