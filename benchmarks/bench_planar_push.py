@@ -13,7 +13,9 @@ surrogate first learnt the whole task (docs/PANDA.md, "Planar push"): the helper
 then pushes it), 8 envs and a 64x64 HER network. Time-to-threshold at 50 % whole-task
 success, not bench_panda's 90 %: LSTS stops training an edge once it converges, and its
 converged trials of the 1.5e6 run ended at 0.75-0.87 from S0, so no mean curve crosses 90 %
-(`--threshold` sets it). Writes
+(`--threshold` sets it). DiRL^c runs at bench_panda's edge cap, 5e5, too short for `p1` in
+four of five trials; with `--edge-budget 1e6` it converges as fast as LSTS (docs/PANDA.md),
+so the rows compare the methods at the arm benchmark's settings, not DiRL^c at its best. Writes
 benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}.
 """
 
