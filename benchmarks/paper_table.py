@@ -72,9 +72,8 @@ def curve_on_grid(npz, grid, final_success, stopped_at):
         for i in range(len(out)):
             idx = np.searchsorted(xs[:, i], grid, side="right") - 1
             out[i] = np.where(idx >= 0, ys[np.maximum(idx, 0), i], 0.0)
-    for i in range(len(out)):
-        out[i, grid >= stopped_at[i]] = final_success[i]
-    return out
+    return np.where(grid >= np.asarray(stopped_at)[:, None],
+                    np.asarray(final_success)[:, None], out)
 
 
 def first_crossing(grid, mean_curve, threshold):
@@ -295,11 +294,16 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
                      f"{reported} | "
                      f"{p_succ if p_succ is not None else '-'} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
-    # a difference needs both ends: say which end is missing
-    gaps = ", ".join(f"{k}: {v:.3g}" for k, v in ttt.items()) or (
-        "no baseline's mean curve crosses it" if any(cross.get(m) is not None
-                                                     for m in ("lsts", "lsts_ct"))
-        else "not reached")
+    # a difference needs both ends: say which end is missing (with LSTS crossing and no
+    # figure, main found no baseline that crosses)
+    if ttt:
+        gaps = ", ".join(f"{k}: {v:.3g}" for k, v in ttt.items())
+    elif all(c is None for c in cross.values()):
+        gaps = "not reached"
+    elif cross.get("lsts") is None:
+        gaps = "LSTS's mean curve does not cross it"
+    else:
+        gaps = "no baseline's mean curve crosses it"
     lines += ["", f"Time to threshold ({threshold:.0%} whole-task success, mean curves): " + gaps,
               "", f"Welch t-tests of success at {at:.3g} interactions, LSTS against:", ""]
     lines += (["| row | t | p |", "|---|---:|---:|"]
