@@ -275,7 +275,8 @@ class Run:
 
     def _evaluate(self, carry, trials, episodes: int):
         """`evaluate` of `trials` on their `carry` (not donated: training goes on from it
-        unchanged)."""
+        unchanged). The batch runs until its slowest trial has `episodes`; each trial's figures
+        are its own first chunks that reach `episodes`, a function of that trial alone."""
         plan = self._plans("eval_plan", trials)   # a new plan restarts episodes from S0
         chunk = self._chunk(False, self._sharding(len(trials)))
         eps, wins, steps = (np.zeros(len(trials)) for _ in range(3))
@@ -284,11 +285,14 @@ class Run:
         while eps.min() < episodes:
             carry, s = chunk(carry, plan)
             s = jax.device_get(s)
-            eps += s.episodes
-            wins += s.episode_successes
-            steps += s.eval_steps
-            segments += s.segments
-            seg_wins += s.successes
+            # a trial counts its own chunks until it has `episodes`, and no more: the ones
+            # after would make its rate depend on how long its neighbours' episodes run
+            counting = eps < episodes
+            eps += np.where(counting, s.episodes, 0.0)
+            wins += np.where(counting, s.episode_successes, 0.0)
+            steps += np.where(counting, s.eval_steps, 0.0)
+            segments += np.where(counting[:, None], s.segments, 0.0)
+            seg_wins += np.where(counting[:, None], s.successes, 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             return wins / eps, steps, seg_wins / segments
 

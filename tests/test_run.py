@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import jax
 import numpy as np
@@ -102,6 +103,29 @@ def test_compaction_parks_finished_trials(tmp_path):
     s = r.write_outputs()
     assert s["trials"][0]["converged"] and s["trials"][0]["final_success"] >= 0.9
     assert len(s["trials"]) == 3
+
+
+def test_a_trials_evaluation_stops_counting_at_its_own_episodes(tmp_path):
+    """The batch evaluates until its slowest trial has `episodes`; a quick trial's rate is
+    from its own first chunks that reach them, not diluted by the chunks its neighbour needs."""
+    cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path)])
+    r = Run(cfg)
+    chunks = iter(range(100))
+
+    def chunk(carry, plan):
+        """Trial 0: 10 episodes a chunk, all won in the first; trial 1: 1 lost episode."""
+        first = next(chunks) == 0
+        return carry, SimpleNamespace(
+            episodes=np.array([10.0, 1.0]), episode_successes=np.array([10.0 * first, 0.0]),
+            eval_steps=np.array([50.0, 50.0]), segments=np.full((2, r.view.num_tasks), 2.0),
+            successes=np.array([[2.0 * first] * r.view.num_tasks, [0.0] * r.view.num_tasks]))
+
+    r._chunk = lambda train, sharding: chunk
+    rate, steps, edge = r._evaluate(r.carry, [0, 1], 10)
+    assert next(chunks) == 10                    # trial 1 needed 10 chunks
+    np.testing.assert_array_equal(rate, [1.0, 0.0])
+    np.testing.assert_array_equal(steps, [50.0, 500.0])
+    np.testing.assert_array_equal(edge, [[1.0] * r.view.num_tasks, [0.0] * r.view.num_tasks])
 
 
 def test_curve_schedule():
