@@ -12,13 +12,15 @@ baseline, LSTS^ct against LSTS) and unpaired t-tests (scipy, Welch) of success a
 interactions (or at the budget, if smaller) between LSTS and each other row.
 
 Each row's table entry, per-trial curve and provenance also go to <out>/<row>/table_row.json.
-With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget and
-run options is read back instead of run again: a table can be gathered over several calls (the
-GPU machine's calls last at most 10 minutes), here or on another machine; the device in the
-file names and provenance is then the rows' (all must agree), not this process's. Options that
-only lay the program out for the device (`--unroll`: tests/test_student.py shows it changes no
-number) go to every run but not into that comparison, so rows run with and without them gather
-into one table; each row's settings still record them.
+With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget (for
+DiRL and DiRL^c only, the methods it changes) and run options is read back instead of run
+again: a table can be gathered over several calls (the GPU machine's calls last at most 10
+minutes), here or on another machine, and DiRL^c rerun at another cap beside the other rows;
+the device in the file names and provenance is then the rows' (all must agree), not this
+process's. Options that only lay the program out for the device (`--unroll`:
+tests/test_student.py shows it changes no number) go to every run but not into that
+comparison, so rows run with and without them gather into one table; each row's settings
+still record them.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from scipy import stats
 
 from lsts_jax import runio
 from lsts_jax.config import parse_config
+from lsts_jax.methods import METHODS
 from lsts_jax.trainer import run
 
 T_TEST_AT = 1e7
@@ -120,14 +123,14 @@ def main(table: Table, argv=None):
     key = {"domain": table.domain, "trials": trials, "budget": budget,
            "edge_budget": edge_budget, "run_options": _numbers_options(run_options)}
     started = time.perf_counter()
-    pending = [n for n in names if not (args.reuse and _saved_row(args.out, n, key))]
+    pending = [n for n in names if not (args.reuse and _saved_row(table, args.out, n, key))]
     ran = set()                   # rows just run by --jobs processes: read back, not rerun
     if args.jobs > 1 and len(pending) > 1:
         _run_parallel(table, pending, args, key, run_options)
         ran = set(pending)
     rows, curves, origin = [], {}, {}
     for name in names:
-        saved = _saved_row(args.out, name, key) if args.reuse or name in ran else None
+        saved = _saved_row(table, args.out, name, key) if args.reuse or name in ran else None
         if saved is None:
             saved = _run_row(table, name, os.path.join(args.out, name), key, grid, run_options,
                              args.reuse)
@@ -256,14 +259,19 @@ def _run_row(table, name, out, key, grid, run_options, resume=False):
     return saved
 
 
-def _saved_row(out, name, key):
-    """Row `name`'s saved file under `out` if it was made with `key`'s settings, else None."""
+def _saved_row(table, out, name, key):
+    """Row `name`'s saved file under `out` if it was made with `key`'s settings, else None.
+    The edge budget counts only for the methods it changes (DiRL, DiRL^c), so that a table
+    that reruns DiRL^c at another cap reads the other rows back."""
     path = os.path.join(out, name, "table_row.json")
     if not os.path.exists(path):
         return None
     with open(path) as f:
         saved = json.load(f)
-    return saved if saved.get("key") == key else None
+    if METHODS[table.rows[name][0]].uses_edge_budget:
+        return saved if saved.get("key") == key else None
+    drop = lambda k: {n: v for n, v in k.items() if n != "edge_budget"}  # noqa: E731
+    return saved if drop(saved.get("key", {})) == drop(key) else None
 
 
 def _same_run(out, cfg) -> bool:

@@ -29,6 +29,9 @@ class Method:
     max_acting: Callable | None = None
     # (domain, view, ppo config, run config, **limits) -> Student; None: the PPO Student
     make_student: Callable | None = None
+    # whether --edge-budget changes its numbers (DiRL's budget per edge, DiRL^c's cap): a
+    # saved table row of any other method is reused whatever edge budget a table names
+    uses_edge_budget: bool = False
 
 
 def edge_eta(cfg, graph) -> float:
@@ -116,9 +119,11 @@ METHODS = {
                       _graph_view, _lsts_teacher(True)),
     "dirl": Method("dirl", "DiRL: Dijkstra over the graph, a fixed budget per edge; the sparse "
                    "LSTS edge reward or DiRL's dense one (--edge-reward)",
-                   _graph_view, _dirl_teacher(False), max_learners=1, max_acting=_depth),
+                   _graph_view, _dirl_teacher(False), max_learners=1, max_acting=_depth,
+                   uses_edge_budget=True),
     "dirl_c": Method("dirl_c", "DiRL^c: DiRL, each edge until the LSTS convergence test",
-                     _graph_view, _dirl_teacher(True), max_learners=1, max_acting=_depth),
+                     _graph_view, _dirl_teacher(True), max_learners=1, max_acting=_depth,
+                     uses_edge_budget=True),
     "tscl": Method("tscl", "TSCL: learning-progress curriculum over every edge, no graph "
                    "guidance; one shared edge-conditioned policy (the paper's) or one per edge "
                    "(--tscl-policy)", _tscl_view, _tscl_teacher,

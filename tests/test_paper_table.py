@@ -85,9 +85,25 @@ def test_reuse_reads_rows_back_only_for_the_same_settings(built):
         == ["--horizon", "50"]
     runs = str(root / "runs")
     key = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())["key"]
-    assert paper_table._saved_row(runs, "lfs", key) is not None
-    assert paper_table._saved_row(runs, "lfs", {**key, "budget": 2048.0}) is None
-    assert paper_table._saved_row(runs, "absent", key) is None
+    assert paper_table._saved_row(TINY, runs, "lfs", key) is not None
+    assert paper_table._saved_row(TINY, runs, "lfs", {**key, "budget": 2048.0}) is None
+    assert paper_table._saved_row(TINY, runs, "absent", key) is None
+
+
+def test_the_edge_budget_decides_reuse_only_for_the_methods_it_changes(built, tmp_path):
+    """A table that reruns DiRL^c at another cap reads its LFS row back; a DiRL^c row saved
+    at one cap is not taken for another."""
+    root, _ = built
+    saved = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())
+    key = saved["key"]
+    other_cap = {**key, "edge_budget": 2 * key["edge_budget"]}
+    assert paper_table._saved_row(TINY, str(root / "runs"), "lfs", other_cap) is not None
+    table = Table(name="tiny", domain="gridworld", rows={"dirl_c": ("dirl_c", ())}, paper={},
+                  small=(1, 4096, 2048), full=(1, 4096, 2048), title="tiny")
+    (tmp_path / "dirl_c").mkdir()
+    runio.write_json(str(tmp_path / "dirl_c" / "table_row.json"), saved)
+    assert paper_table._saved_row(table, str(tmp_path), "dirl_c", key) is not None
+    assert paper_table._saved_row(table, str(tmp_path), "dirl_c", other_cap) is None
 
 
 def test_a_cut_off_row_resumes_and_ends_as_if_uninterrupted(built, tmp_path, monkeypatch):
