@@ -272,19 +272,18 @@ def test_lsts_and_dirl_c_train_alike_until_the_first_edge_converges(tmp_path):
     methods share the Student, its keys and its counter: their chunks are the same, chunk for
     chunk, until LSTS's first edge converges (where DiRL^c begins to evaluate it). A gap
     between the two on such a spec is the Teachers' doing, or chance; never the Student's."""
-    logs, trials = {}, None
+    logs, summaries = {}, {}
     for method in ("lsts", "dirl_c"):
         cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path / method),
                                        "--budget", "1e4"])
-        s = run(cfg)
-        trials = s["trials"] if method == "lsts" else trials
+        summaries[method] = run(cfg)
         with open(tmp_path / method / "metrics.jsonl") as f:
             logs[method] = [json.loads(line) for line in f]
 
     def chunks(method, trial, upto):
         return [(r["edge"], r["interactions"], r["success"], r["episode_success"])
                 for r in logs[method] if r["trial"] == trial and r["interactions"] <= upto]
-    for trial, t in enumerate(trials):
+    for trial, t in enumerate(summaries["lsts"]["trials"]):
         assert t["converged_at"], "the first edge should converge within the budget"
         first = min(t["converged_at"].values())
         same = chunks("lsts", trial, first)
