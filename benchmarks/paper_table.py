@@ -268,10 +268,9 @@ def _saved_row(table, out, name, key):
         return None
     with open(path) as f:
         saved = json.load(f)
-    if METHODS[table.rows[name][0]].uses_edge_budget:
-        return saved if saved.get("key") == key else None
-    drop = lambda k: {n: v for n, v in k.items() if n != "edge_budget"}  # noqa: E731
-    return saved if drop(saved.get("key", {})) == drop(key) else None
+    ignored = () if METHODS[table.rows[name][0]].uses_edge_budget else ("edge_budget",)
+    kept = lambda k: {n: v for n, v in k.items() if n not in ignored}  # noqa: E731
+    return saved if kept(saved.get("key", {})) == kept(key) else None
 
 
 def _same_run(out, cfg) -> bool:

@@ -1,5 +1,6 @@
 """benchmarks/paper_table.py: a tiny table end to end, and gathering rows with --reuse."""
 
+import dataclasses
 import json
 import os
 
@@ -98,8 +99,7 @@ def test_the_edge_budget_decides_reuse_only_for_the_methods_it_changes(built, tm
     key = saved["key"]
     other_cap = {**key, "edge_budget": 2 * key["edge_budget"]}
     assert paper_table._saved_row(TINY, str(root / "runs"), "lfs", other_cap) is not None
-    table = Table(name="tiny", domain="gridworld", rows={"dirl_c": ("dirl_c", ())}, paper={},
-                  small=(1, 4096, 2048), full=(1, 4096, 2048), title="tiny")
+    table = dataclasses.replace(TINY, rows={"dirl_c": ("dirl_c", ())})
     (tmp_path / "dirl_c").mkdir()
     runio.write_json(str(tmp_path / "dirl_c" / "table_row.json"), saved)
     assert paper_table._saved_row(table, str(tmp_path), "dirl_c", key) is not None
