@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 EXTRAS  ?= test,mjx   # mjx: MuJoCo + MJX for the Panda domain, so that CI checks it too
 
-.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda bench-planar-push gpu-wheels clean
+.PHONY: install run test test-slow bench-env bench-student bench-lsts table1 table1-small table2 table2-small bench-turtlebot-env bench-turtlebot bench-panda-env bench-panda bench-planar-push bench-batch-rounding gpu-wheels clean
 
 install: $(STAMP)
 
@@ -71,6 +71,17 @@ bench-panda: $(STAMP)
 # BENCH_ARGS=--small: smoke); benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}
 bench-planar-push: $(STAMP)
 	$(PY) benchmarks/bench_planar_push.py --jobs 3 $(BENCH_ARGS)
+
+# Which trial-batch sizes round a trial's chunk alike (docs/ARCHITECTURE.md), for the grid PPO
+# and the planar HER Students; benchmarks/results/batch_rounding_<device>_<tag>.json (~10 min CPU)
+PLANAR_HELPER := --domain planar_push --num-envs 8 --method lsts --seed 0 \
+	--spec 'achieve near1 ; achieve p1 ; achieve near2 ; achieve p2'
+bench-batch-rounding: $(STAMP)
+	$(PY) -m benchmarks.batch_rounding --tag grid_ppo -- --domain gridworld --map key_corridor \
+		--num-envs 8 --rollout-len 64 --minibatches 2 --window 40 --seed 0 --method lsts
+	$(PY) -m benchmarks.batch_rounding --tag planar_her_64x64 -- $(PLANAR_HELPER) --her-hidden 64,64
+	$(PY) -m benchmarks.batch_rounding --tag planar_her_3x256 -- $(PLANAR_HELPER) \
+		--her-hidden 256,256,256
 
 # The wheels the GPU machine installs (benchmarks/gpu_run.sh): .whl/{gridbench,mjx,pkg}
 gpu-wheels:
