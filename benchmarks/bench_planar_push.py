@@ -10,7 +10,9 @@ MJX is too slow on a CPU to learn the arm there, and no GPU probe of the arm has
 and asks of the methods what bench_panda asks. Every row runs the settings under which the
 surrogate first learnt the whole task (docs/PANDA.md, "Planar push"): the helper spec
 `achieve near1 ; achieve p1 ; achieve near2 ; achieve p2` (the pusher reaches behind a cube,
-then pushes it), 8 envs and a 64x64 HER network. Time-to-threshold at 50 % whole-task
+then pushes it), 8 envs and a 64x64 HER network (256-wide networks need about half the
+interactions, docs/PANDA.md, but several times the CPU time per interaction; LFS's row alone
+would take about five hours). Time-to-threshold at 50 % whole-task
 success, not bench_panda's 90 %: LSTS stops training an edge once it converges, and its
 converged trials of the 1.5e6 run ended at 0.75-0.87 from S0, so no mean curve crosses 90 %
 (`--threshold` sets it). DiRL^c runs at bench_panda's edge cap, 5e5, too short for `p1` in
