@@ -20,7 +20,6 @@ versions, device) and prints a table.
 from __future__ import annotations
 
 import argparse
-import datetime
 import tempfile
 from pathlib import Path
 
@@ -76,7 +75,7 @@ def main(argv=None):
         same = "equal" if r["leaves_differing"] == 0 else f"{r['leaves_differing']} / {r['leaves']}"
         print(f"| {r['batch']} | {r['max_abs_diff']:.3g} | {same} |")
     out = RESULTS / f"batch_rounding_{runio.device_tag()}_{args.tag}.json"
-    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    created = runio.utc_now()
     runio.write_json(str(out), {"benchmark": "batch_rounding", "created": created,
                                 "config": {"run_args": run_args, "steps": args.steps,
                                            "run": cfg.to_dict()},

@@ -16,7 +16,6 @@ atomically and prints a table.
 """
 
 import argparse
-import datetime
 import os
 import platform
 import statistics
@@ -151,7 +150,7 @@ def main(argv=None):
 
     payload = {
         "benchmark": "env_throughput",
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "created": runio.utc_now(),
         **runio.provenance(),
         "host_cpus": {"cpu_count": os.cpu_count(), "machine": platform.machine()},
         "xminigrid_version": xmg_version,

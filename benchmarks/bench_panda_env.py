@@ -25,7 +25,6 @@ measured.
 from __future__ import annotations
 
 import argparse
-import datetime
 import sys
 import time
 from importlib import metadata
@@ -124,7 +123,7 @@ def main(argv=None):
     out = args.out or RESULTS / f"panda_env_{runio.device_tag()}.json"
     payload = {
         "benchmark": "panda_env_throughput",
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "created": runio.utc_now(),
         **runio.provenance(), "physics_versions": versions(), "brax_unavailable": brax_missing,
         "config": {
             "ours": f"lsts_jax.envs.panda PandaPush: gymnax auto-resetting step, DLS IK + "

@@ -21,7 +21,6 @@ prints a table.
 from __future__ import annotations
 
 import argparse
-import datetime
 import os
 import sys
 from pathlib import Path
@@ -85,7 +84,7 @@ def main(argv=None):
               "env": "lsts_jax turtlebot, default layout, 16 x 32 camera / 32-ray scan, "
                      "inventory vector",
               "program": "jit(lax.scan(T steps of vmap(step or step_env)))"}
-    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    created = runio.utc_now()
     # the 1-minute load average around the run: a shared host's figures depend on it
     load = {"before": load_before, "after": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     runio.write_json(str(out), {"benchmark": "turtlebot_env", "created": created,

@@ -31,7 +31,6 @@ CPU compiles the step in about two minutes (once per keyframe) and takes about 3
 from __future__ import annotations
 
 import argparse
-import datetime
 from pathlib import Path
 
 import jax
@@ -132,7 +131,7 @@ def main(argv=None):
 
     cfg = HERConfig()
     out = args.out or RESULTS / f"panda_exploration_{runio.device_tag()}.json"
-    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    created = runio.utc_now()
     config = {"episodes": args.episodes, "steps": args.steps, "descend": args.descend,
               "seed": args.seed, "moved_m": MOVED, "noise_eps": cfg.noise_eps,
               "random_eps": cfg.random_eps,

@@ -20,7 +20,6 @@ and prints a table.
 from __future__ import annotations
 
 import argparse
-import datetime
 import functools
 from pathlib import Path
 
@@ -150,7 +149,7 @@ def main(argv=None):
     device = runio.device_tag()
     suffix = "" if args.key == "corner" else f"_{args.key}_key"
     out = args.out or RESULTS / f"search_rescue_edges{suffix}_{device}.json"
-    created = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    created = runio.utc_now()
     config = {"episodes": args.episodes, "steps": args.steps, "seed": args.seed,
               "policy": "uniform random over the 7 actions", "layout": "as drawn",
               "key": args.key, "map": KEY_MAPS[args.key], "routes": table}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import io
 import json
 import os
@@ -56,6 +57,11 @@ def _plain(x):
     if hasattr(x, "__array__"):   # numpy and jax arrays
         return np.asarray(x).tolist()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def utc_now() -> str:
+    """This moment in UTC to the second: the `created` stamp of every benchmark result file."""
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
 
 
 def provenance() -> dict:
