@@ -1,13 +1,16 @@
-"""benchmarks/paper_table.py: a tiny table end to end, and gathering rows with --reuse."""
+"""benchmarks/paper_table.py: a tiny table end to end, gathering rows with --reuse, and
+benchmarks/pool_rows.py pooling two runs of it."""
 
 import dataclasses
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
+from scipy import stats
 
-from benchmarks import paper_table
+from benchmarks import paper_table, pool_rows
 from benchmarks.paper_table import Table
 from lsts_jax import runio
 from lsts_jax.trainer import Run
@@ -166,3 +169,65 @@ def test_bad_options_are_one_clear_error(capsys, argv, message):
     with pytest.raises(SystemExit):
         paper_table.main(TINY, argv)
     assert message in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def seed1(built, tmp_path_factory):
+    """The tiny table's rows run again at seed 1: a second source to pool with the first."""
+    out = tmp_path_factory.mktemp("seed1") / "runs"
+    paper_table.main(TINY, ["--out", str(out), "--rows-only", "--seed", "1", *ARGS])
+    return out
+
+
+def test_runs_at_other_seeds_pool_into_one_row_per_method(built, seed1, tmp_path,
+                                                           monkeypatch):
+    """pool_rows: every trial of both runs in one row, Welch tests over the pooled trials
+    (no LSTS row: the first row is the reference), the sources and their seeds recorded."""
+    root, _ = built
+    monkeypatch.setattr(pool_rows, "RESULTS", str(tmp_path))
+    pool_rows.main([str(root / "runs"), str(seed1), "--name", "pooled"])
+    got = json.loads((tmp_path / "pooled.json").read_text())
+    rows = {r["method"]: r for r in got["rows"]}
+    assert set(rows) == set(TINY.rows) and got["reference"] == "lfs"
+    for name, r in rows.items():
+        want = [t["interactions"] for src in (root / "runs", seed1)
+                for t in json.loads((src / name / "summary.json").read_text())["trials"]]
+        assert r["trials"] == 2 and r["interactions"] == want
+        assert r["interactions_mean"] == pytest.approx(np.mean(want))
+        seeds = [s for src in got["sources"][name] for s in src["seeds"]]
+        assert len(set(seeds)) == 2
+    t = got["t_tests"]["lfs_h50"]["final_success"]
+    want = stats.ttest_ind(rows["lfs"]["final_success"], rows["lfs_h50"]["final_success"],
+                           equal_var=False)
+    assert t["t"] == pytest.approx(float(np.nan_to_num(want.statistic)))
+    assert len(got["mean_curves"]["lfs"]) == len(got["curve_grid"]) == 201
+    assert "| lfs_h50 | 2 |" in (tmp_path / "pooled.md").read_text()
+    assert (tmp_path / "pooled.png").exists()
+
+
+def _edited_copy(src, dst, name, edit):
+    """`src` copied to `dst` with row `name`'s table_row.json changed by `edit`."""
+    shutil.copytree(src, dst)
+    path = dst / name / "table_row.json"
+    saved = json.loads(path.read_text())
+    edit(saved)
+    path.write_text(json.dumps(saved))
+    return dst
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda s: None, "trial seed .* comes in more than one source"),
+    (lambda s: s["key"].update(budget=2048.0), "ran other settings"),
+    (lambda s: s["provenance"].update(device={"platform": "gpu", "kind": "NVIDIA H100"}),
+     "ran on gpu-h100, the others on cpu")],
+    ids=["same seeds", "other settings", "other device"])
+def test_pooling_refuses_what_is_not_one_experiment(built, seed1, tmp_path, monkeypatch, edit,
+                                                    message):
+    """The same seeds twice, other settings, another device: one clear refusal, no file."""
+    root, _ = built
+    monkeypatch.setattr(pool_rows, "RESULTS", str(tmp_path / "results"))
+    src = root / "runs" if message.startswith("trial seed") else seed1
+    other = _edited_copy(src, tmp_path / "other", "lfs", edit)
+    with pytest.raises(SystemExit, match=message):
+        pool_rows.main([str(root / "runs"), str(other), "--name", "bad"])
+    assert not (tmp_path / "results").exists()
