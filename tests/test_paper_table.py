@@ -215,19 +215,18 @@ def _edited_copy(src, dst, name, edit):
     return dst
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda s: None, "trial seed .* comes in more than one source"),
-    (lambda s: s["key"].update(budget=2048.0), "ran other settings"),
-    (lambda s: s["provenance"].update(device={"platform": "gpu", "kind": "NVIDIA H100"}),
+@pytest.mark.parametrize("at_seed1, edit, message", [
+    (False, lambda s: None, "trial seed .* comes in more than one source"),
+    (True, lambda s: s["key"].update(budget=2048.0), "ran other settings"),
+    (True, lambda s: s["provenance"].update(device={"platform": "gpu", "kind": "NVIDIA H100"}),
      "ran on gpu-h100, the others on cpu")],
     ids=["same seeds", "other settings", "other device"])
-def test_pooling_refuses_what_is_not_one_experiment(built, seed1, tmp_path, monkeypatch, edit,
-                                                    message):
+def test_pooling_refuses_what_is_not_one_experiment(built, seed1, tmp_path, monkeypatch,
+                                                    at_seed1, edit, message):
     """The same seeds twice, other settings, another device: one clear refusal, no file."""
     root, _ = built
     monkeypatch.setattr(pool_rows, "RESULTS", str(tmp_path / "results"))
-    src = root / "runs" if message.startswith("trial seed") else seed1
-    other = _edited_copy(src, tmp_path / "other", "lfs", edit)
+    other = _edited_copy(seed1 if at_seed1 else root / "runs", tmp_path / "other", "lfs", edit)
     with pytest.raises(SystemExit, match=message):
         pool_rows.main([str(root / "runs"), str(other), "--name", "bad"])
     assert not (tmp_path / "results").exists()
