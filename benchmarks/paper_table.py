@@ -165,9 +165,7 @@ def main(table: Table, argv=None):
     if "lsts" in curves:
         for n in names:
             if n != "lsts":
-                r = stats.ttest_ind(curves["lsts"][:, at], curves[n][:, at], equal_var=False)
-                tests[n] = {"t": float(np.nan_to_num(r.statistic)),
-                            "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
+                tests[n] = welch(curves["lsts"][:, at], curves[n][:, at])
 
     tag = (runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
            + (f"_{args.tag}" if args.tag else ""))
@@ -190,18 +188,36 @@ def main(table: Table, argv=None):
     print(f"wrote {base}.json, .md, .png")
 
 
-def _numbers_options(run_options):
-    """`run_options` less LAYOUT_OPTIONS and their values: the options a row's numbers depend
-    on, which --reuse compares."""
+def without_options(run_options, names):
+    """`run_options` less the options in `names` (each with one value, `--opt v` or
+    `--opt=v`) and their values."""
     kept, skip = [], False
     for opt in run_options:
         if skip:
             skip = False
-        elif opt in LAYOUT_OPTIONS:
+        elif opt in names:
             skip = True
-        elif opt.split("=")[0] not in LAYOUT_OPTIONS:
+        elif opt.split("=")[0] not in names:
             kept.append(opt)
     return kept
+
+
+def _numbers_options(run_options):
+    """`run_options` less LAYOUT_OPTIONS and their values: the options a row's numbers depend
+    on, which --reuse compares."""
+    return without_options(run_options, LAYOUT_OPTIONS)
+
+
+def welch(a, b) -> dict:
+    """Welch's unpaired t-test of samples `a` against `b`; t = 0, p = 1 where scipy gives NaN
+    (identical samples, as in a smoke run)."""
+    r = stats.ttest_ind(a, b, equal_var=False)
+    return {"t": float(np.nan_to_num(r.statistic)), "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
+
+
+def sci(mean, sd) -> str:
+    """Interactions as the tables print them: (m +- sd)e6."""
+    return f"({mean / 1e6:.2f} +- {sd / 1e6:.2f})e6"
 
 
 def _run_parallel(table, names, args, key, run_options):
@@ -285,9 +301,6 @@ def _same_run(out, cfg) -> bool:
 
 
 def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
-    def sci(m, sd):
-        return f"({m / 1e6:.2f} +- {sd / 1e6:.2f})e6"
-
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
              f"paper success | crosses {threshold:.0%} at |",
              "|---|---:|---:|---:|---:|---:|---:|---:|"]

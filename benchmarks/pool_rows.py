@@ -22,23 +22,9 @@ import json
 import os
 
 import numpy as np
-from scipy import stats
 
-from benchmarks.paper_table import RESULTS, _plot, first_crossing
+from benchmarks.paper_table import RESULTS, _plot, first_crossing, sci, welch, without_options
 from lsts_jax import runio
-
-
-def _without_seed(options):
-    """Run options less `--seed` and its value: the seeds are what the sources may differ in."""
-    kept, skip = [], False
-    for opt in options:
-        if skip:
-            skip = False
-        elif opt == "--seed":
-            skip = True
-        elif not opt.startswith("--seed="):
-            kept.append(opt)
-    return kept
 
 
 def _load(source, name):
@@ -58,7 +44,7 @@ def _load(source, name):
 def _experiment(saved):
     """What two sources of one row must share: the table key less trials and seed."""
     key = {k: v for k, v in saved["key"].items() if k != "trials"}
-    return {**key, "run_options": _without_seed(key.get("run_options", []))}
+    return {**key, "run_options": without_options(key.get("run_options", []), ("--seed",))}
 
 
 def pool(sources, names):
@@ -103,11 +89,6 @@ def _row(name, p):
             "final_success_mean": float(final.mean()), "final_success_sd": float(final.std())}
 
 
-def _welch(a, b):
-    r = stats.ttest_ind(a, b, equal_var=False)
-    return {"t": float(np.nan_to_num(r.statistic)), "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sources", nargs="+", help="a table's --out folders, one per run")
@@ -137,8 +118,8 @@ def main(argv=None):
     cross = {n: first_crossing(grid, p["curve"].mean(0), args.threshold)
              for n, p in pooled.items()}
     ref = "lsts" if "lsts" in rows else names[0]
-    tests = {n: {"interactions": _welch(rows[ref]["interactions"], rows[n]["interactions"]),
-                 "final_success": _welch(rows[ref]["final_success"], rows[n]["final_success"])}
+    tests = {n: {"interactions": welch(rows[ref]["interactions"], rows[n]["interactions"]),
+                 "final_success": welch(rows[ref]["final_success"], rows[n]["final_success"])}
              for n in names if n != ref}
 
     base = os.path.join(RESULTS, args.name)
@@ -165,8 +146,8 @@ def _markdown(rows, cross, tests, ref, args):
              f"{args.threshold:.0%} at |", "|---|---:|---:|---:|---:|---:|"]
     for n, r in rows.items():
         c = cross[n]
-        lines.append(f"| {n} | {r['trials']} | ({r['interactions_mean'] / 1e6:.2f} +- "
-                     f"{r['interactions_sd'] / 1e6:.2f})e6 | {r['final_success_mean']:.3f} +- "
+        inter = sci(r["interactions_mean"], r["interactions_sd"])
+        lines.append(f"| {n} | {r['trials']} | {inter} | {r['final_success_mean']:.3f} +- "
                      f"{r['final_success_sd']:.3f} | {r['converged']}/{r['trials']} | "
                      f"{f'{c:.3g}' if c is not None else 'never'} |")
     lines += ["", f"Welch t-tests, {ref} against:", "",
