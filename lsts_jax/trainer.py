@@ -172,14 +172,23 @@ class Run:
         checkpoint is stored against (lsts_jax.checkpoints)."""
         return jax.device_get(self.student.init_trials(*self._start))
 
-    def load_checkpoint(self, run_dir: str):
+    def read_checkpoint(self, run_dir: str) -> dict:
+        """The state of `run_dir`'s last checkpoint, its carry rebuilt on this run's initial
+        carry; nothing else happens (`load_checkpoint` resumes from it,
+        benchmarks/same_policies.py compares two)."""
         path = os.path.join(run_dir, "checkpoints", "last.pkl")
         try:
             with open(path, "rb") as f:
-                state = checkpoints.decode(f.read(), self._initial_carry(),
-                                           self.student.checkpoint_reference)
+                return checkpoints.decode(f.read(), self._initial_carry(),
+                                          self.student.checkpoint_reference)
         except (OSError, ValueError) as err:
-            raise ValueError(f"--resume: no usable checkpoint at {path} ({err})") from None
+            raise ValueError(f"no usable checkpoint at {path} ({err})") from None
+
+    def load_checkpoint(self, run_dir: str):
+        try:
+            state = self.read_checkpoint(run_dir)
+        except ValueError as err:
+            raise ValueError(f"--resume: {err}") from None
         self.step, self.curves = state["step"], state["curves"]
         self.wall_before = state.get("wall_s", 0.0)
         self.eval_curve = state["eval_curve"]

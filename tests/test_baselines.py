@@ -8,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from benchmarks import same_policies
 from corridor import corridor_domain
 from lsts_jax.episodes import MachineView, Plan
 from lsts_jax.student.ppo import PPOConfig
@@ -270,12 +271,14 @@ def test_whole_task_horizon_covers_a_chain_of_sub_tasks(domain, options, want):
 def test_lsts_and_dirl_c_train_alike_until_the_first_edge_converges(tmp_path):
     """On a one-path spec both Teachers ask for the same edge from the same start, and both
     methods share the Student, its keys and its counter: their chunks are the same, chunk for
-    chunk, until LSTS's first edge converges (where DiRL^c begins to evaluate it). A gap
-    between the two on such a spec is the Teachers' doing, or chance; never the Student's."""
+    chunk, until LSTS's first edge converges (where DiRL^c begins to evaluate it), and that
+    edge's policy, frozen from then on, stays the same bits in both (what
+    benchmarks/same_policies.py reads from two runs' checkpoints). A gap between the two on
+    such a spec is the Teachers' doing, or chance; never the Student's."""
     logs, summaries = {}, {}
     for method in ("lsts", "dirl_c"):
         cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path / method),
-                                       "--budget", "1e4"])
+                                       "--budget", "1e4", "--checkpoint-every", "1"])
         summaries[method] = run(cfg)
         with open(tmp_path / method / "metrics.jsonl") as f:
             logs[method] = [json.loads(line) for line in f]
@@ -288,3 +291,11 @@ def test_lsts_and_dirl_c_train_alike_until_the_first_edge_converges(tmp_path):
         first = min(t["converged_at"].values())
         same = chunks("lsts", trial, first)
         assert len(same) >= 2 and same == chunks("dirl_c", trial, first)
+    rows = same_policies.compare(*(same_policies.load(str(tmp_path / m))
+                                   for m in ("lsts", "dirl_c")))
+    for trial, t in enumerate(summaries["lsts"]["trials"]):
+        first = min(t["converged_at"], key=t["converged_at"].get)
+        mine = {r["policy"]: r for r in rows if r["trial"] == trial}
+        assert mine[first]["identical"] and mine[first]["steps"][0] > 0
+    # the edges after it trained in other chunks: the tool sees them part
+    assert not all(r["identical"] for r in rows)
