@@ -59,6 +59,21 @@ def test_a_run_stopped_before_its_first_evaluation_has_a_curve():
     np.testing.assert_allclose(got, [[0.0, 0.5, 0.5]])
 
 
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("a, b, want", [
+    ([0.0, 0.0, 0.0], [0.0, 0.0], (0.0, 1.0)),             # a smoke run: nothing to tell apart
+    ([5e7, 5e7], [1e6, 1e6, 1e6], (np.inf, 0.0)),          # two values, no spread
+    ([0.2, 0.2], [0.5, 0.5], (-np.inf, 0.0)),
+    ([0.61, 0.70, 0.74], [0.76, 0.70, 0.84], None),       # spread: scipy's Welch test
+])
+def test_welch_decides_samples_without_spread_without_a_warning(a, b, want):
+    got = paper_table.welch(a, b)
+    if want is None:
+        r = stats.ttest_ind(a, b, equal_var=False)
+        want = (r.statistic, r.pvalue)
+    assert (got["t"], got["p"]) == pytest.approx(want)
+
+
 def test_table_files(built):
     root, calls = built
     assert calls == ["lfs", "lfs"]
