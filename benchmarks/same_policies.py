@@ -23,8 +23,6 @@ tool says so in one sentence and exits 1.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 
 import jax
@@ -40,12 +38,7 @@ def load(run_dir: str):
     """(the Run rebuilt from `run_dir`'s config, its last checkpoint's state)."""
     from lsts_jax.config import RunConfig
     from lsts_jax.trainer import Run
-    saved = os.path.join(run_dir, "config.json")
-    try:
-        stored = json.load(open(saved))["config"]
-    except (OSError, ValueError, KeyError):
-        raise ValueError(f"{saved} is missing or unreadable") from None
-    run = Run(RunConfig.from_dict({**stored, "out": run_dir}).validate())
+    run = Run(RunConfig.of_run(run_dir))
     return run, run.read_checkpoint(run_dir)
 
 

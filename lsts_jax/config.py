@@ -253,6 +253,17 @@ class RunConfig:
         return cls(**{**d, "hidden": tuple(d["hidden"]),
                       "her_hidden": tuple(d.get("her_hidden", HERConfig.hidden))})
 
+    @classmethod
+    def of_run(cls, run_dir: str) -> RunConfig:
+        """The configuration a run folder's config.json recorded, writing to that folder
+        again (what `--resume` continues and benchmarks/same_policies.py rebuilds)."""
+        saved = os.path.join(run_dir, "config.json")
+        try:
+            stored = json.load(open(saved))["config"]
+        except (OSError, ValueError, KeyError):
+            raise ConfigError(f"{saved} is missing or unreadable") from None
+        return cls.from_dict({**stored, "out": run_dir}).validate()
+
 
 _TYPES = get_type_hints(RunConfig)
 

@@ -7,7 +7,6 @@ specs or checkpoints print one sentence and exit 2.
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 from .config import ConfigError, RunConfig, parse_config
@@ -18,12 +17,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg, resume = parse_config(sys.argv[1:] if argv is None else argv)
         if resume:
-            saved = os.path.join(resume, "config.json")
             try:
-                stored = json.load(open(saved))["config"]
-            except (OSError, ValueError, KeyError):
-                raise ConfigError(f"--resume: {saved} is missing or unreadable") from None
-            cfg = RunConfig.from_dict({**stored, "out": resume}).validate()
+                cfg = RunConfig.of_run(resume)
+            except ConfigError as err:
+                raise ConfigError(f"--resume: {err}") from None
         from .trainer import run
         summary = run(cfg, resume)
     except (ConfigError, SpecError, ValueError) as err:
