@@ -65,6 +65,7 @@ def test_a_run_stopped_before_its_first_evaluation_has_a_curve():
     ([5e7, 5e7], [1e6, 1e6, 1e6], (np.inf, 0.0)),          # two values, no spread
     ([0.2, 0.2], [0.5, 0.5], (-np.inf, 0.0)),
     ([0.61, 0.70, 0.74], [0.76, 0.70, 0.84], None),       # spread: scipy's Welch test
+    ([0.7], [0.76, 0.70, 0.84], (0.0, 1.0)),               # one trial: no variance to test
 ])
 def test_welch_decides_samples_without_spread_without_a_warning(a, b, want):
     got = paper_table.welch(a, b)
