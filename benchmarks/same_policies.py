@@ -29,6 +29,9 @@ import jax
 import numpy as np
 
 from lsts_jax import runio
+from lsts_jax.checkpoints import bits
+from lsts_jax.config import RunConfig
+from lsts_jax.trainer import Run
 
 # the carry fields that hold one entry per policy (leaves [trials, policies, ...])
 PER_POLICY = ("params", "target", "opt_state", "norm")
@@ -36,8 +39,6 @@ PER_POLICY = ("params", "target", "opt_state", "norm")
 
 def load(run_dir: str):
     """(the Run rebuilt from `run_dir`'s config, its last checkpoint's state)."""
-    from lsts_jax.config import RunConfig
-    from lsts_jax.trainer import Run
     run = Run(RunConfig.of_run(run_dir))
     return run, run.read_checkpoint(run_dir)
 
@@ -73,18 +74,12 @@ def compare(a, b) -> list[dict]:
             if la.keys() != lb.keys() or any(la[n].shape != lb[n].shape for n in la):
                 raise ValueError("the runs' policies have other shapes (another Student or "
                                  "other networks): nothing to compare")
-            differs = [n for n in la if not np.array_equal(_bits(la[n]), _bits(lb[n]))]
+            differs = [n for n in la if not np.array_equal(bits(la[n]), bits(lb[n]))]
             name = view.task_name(k) if view.num_policies == view.num_tasks else "shared"
             rows.append({"trial": t, "seed": seed, "policy": name, "identical": not differs,
                          "first_difference": differs[0] if differs else None,
                          "steps": [steps_taken(la), steps_taken(lb)]})
     return rows
-
-
-def _bits(x: np.ndarray) -> np.ndarray:
-    """`x` as unsigned integers of its width: -0.0 differs from 0.0, a NaN equals itself."""
-    x = np.ascontiguousarray(x)
-    return x.view(np.dtype(f"u{x.dtype.itemsize}")) if x.dtype.kind == "f" else x
 
 
 def main(argv=None) -> int:

@@ -33,8 +33,9 @@ MAGIC = b"lsts-jax checkpoint v3\n"
 READABLE = (MAGIC, b"lsts-jax checkpoint v2\n")   # v2: the same without references
 
 
-def _bits(x: np.ndarray) -> np.ndarray:
-    """`x` flattened and viewed as unsigned integers of its element width."""
+def bits(x: np.ndarray) -> np.ndarray:
+    """`x` flattened and viewed as unsigned integers of its element width: equal bits are equal
+    elements (a -0.0 is not 0.0, a NaN equals itself), what a checkpoint compares and stores."""
     x = np.ascontiguousarray(x).reshape(-1)
     return x.view(np.dtype(f"u{x.dtype.itemsize}"))
 
@@ -44,14 +45,14 @@ def _pack(x, ref) -> dict:
     if x.shape != ref.shape or x.dtype != ref.dtype:
         raise ValueError(f"checkpoint: an array of {x.shape} {x.dtype} against an initial "
                          f"{ref.shape} {ref.dtype}")
-    changed = _bits(x) != _bits(ref)
+    changed = bits(x) != bits(ref)
     return {"changed": zlib.compress(np.packbits(changed).tobytes(), 1),
-            "values": _bits(x)[changed]}
+            "values": bits(x)[changed]}
 
 
 def _unpack(ref, packed: dict) -> np.ndarray:
     ref = np.asarray(ref)
-    out = _bits(ref).copy()
+    out = bits(ref).copy()
     mask = np.frombuffer(zlib.decompress(packed["changed"]), np.uint8)
     changed = np.unpackbits(mask, count=out.size).astype(bool)
     out[changed] = packed["values"]
