@@ -31,6 +31,7 @@ import multiprocessing
 import os
 import shutil
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,13 +213,16 @@ def welch(a, b) -> dict:
     """Welch's unpaired t-test of samples `a` against `b`. Two samples without spread (every
     trial at the budget, or at success 0, as in a smoke run) are decided here, where scipy
     would warn of precision loss and give NaN or infinity: t = 0, p = 1 for the same value,
-    t = +-inf, p = 0 for two. A single trial against several has no variance to test:
-    t = 0, p = 1 as well."""
+    t = +-inf, p = 0 for two. Where only one sample has no spread (DiRL's success of 1.0 in
+    every trial), its variance is exactly 0 and scipy's test exact, so its warning is silenced.
+    A single trial against several has no variance to test: t = 0, p = 1 as well."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     if np.ptp(a) == 0 and np.ptp(b) == 0:
         gap = a[0] - b[0]
         return {"t": float(np.sign(gap) * np.inf) if gap else 0.0, "p": 0.0 if gap else 1.0}
-    r = stats.ttest_ind(a, b, equal_var=False)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        r = stats.ttest_ind(a, b, equal_var=False)
     return {"t": float(np.nan_to_num(r.statistic, nan=0.0)),
             "p": float(np.nan_to_num(r.pvalue, nan=1.0))}
 

@@ -66,13 +66,14 @@ def test_a_run_stopped_before_its_first_evaluation_has_a_curve():
     ([0.2, 0.2], [0.5, 0.5], (-np.inf, 0.0)),
     ([0.61, 0.70, 0.74], [0.76, 0.70, 0.84], None),       # spread: scipy's Welch test
     ([0.7], [0.76, 0.70, 0.84], (0.0, 1.0)),               # one trial: no variance to test
+    ([0.82, 0.80, 0.86], [1.0, 1.0, 1.0], (-9.8270763, 0.01019692)),  # one without spread
 ])
 def test_welch_decides_samples_without_spread_without_a_warning(a, b, want):
     got = paper_table.welch(a, b)
     if want is None:
         r = stats.ttest_ind(a, b, equal_var=False)
         want = (r.statistic, r.pvalue)
-    assert (got["t"], got["p"]) == pytest.approx(want)
+    assert (got["t"], got["p"]) == pytest.approx(want, rel=1e-6)
 
 
 def test_table_files(built):
