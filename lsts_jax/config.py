@@ -88,8 +88,8 @@ class RunConfig:
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
     # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo,
-    # her_batches, her_batch_size and her_hidden) | auto: her for continuous domains (the
-    # paper's choice for Panda), else ppo
+    # her_batches, her_batch_size, her_target_every and her_hidden) | auto: her for continuous
+    # domains (the paper's choice for Panda), else ppo
     student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
     # HER: gradient steps per cycle of num_envs x 50 steps (baselines' n_batches, 40 for its 38
@@ -98,6 +98,10 @@ class RunConfig:
     # HER: samples per gradient step and learner (baselines: 256 on each of 19 MPI workers,
     # whose gradients are averaged: 4864 a step)
     her_batch_size: int = _HER.batch_size
+    # HER: gradient steps between target updates; 0: one per cycle (baselines'). With
+    # num_envs k times baselines' and her_batches k times theirs, her_batches / k keeps the
+    # targets' updates per interaction
+    her_target_every: int = _HER.target_every
     # HER: actor and critic layer widths (baselines: 3 x 256)
     her_hidden: tuple = field(default=_HER.hidden)
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
@@ -164,6 +168,11 @@ class RunConfig:
                      "eval_segments", "curve_episodes", "her_batches", "her_batch_size"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
+        if self.her_target_every < 0 or (self.her_target_every
+                                         and self.her_batches % self.her_target_every):
+            bad("her_target_every", self.her_target_every,
+                f"must be 0 (one target update per cycle) or divide --her-batches "
+                f"({self.her_batches})")
         for name in ("eval_every", "checkpoint_every", "allocated", "horizon", "recurrent"):
             if getattr(self, name) < 0:
                 bad(name, getattr(self, name), "must be 0 or a positive integer")
@@ -228,6 +237,7 @@ class RunConfig:
     def her(self) -> HERConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window,
                          batches_per_cycle=self.her_batches, batch_size=self.her_batch_size,
+                         target_every=self.her_target_every,
                          hidden=tuple(int(h) for h in self.her_hidden))
 
     def ppo(self) -> PPOConfig:

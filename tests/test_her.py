@@ -15,7 +15,7 @@ import pytest
 from pointmass import GOAL1, GOAL2, pointmass_domain
 from xla import optimised
 from lsts_jax import checkpoints
-from lsts_jax.config import parse_config
+from lsts_jax.config import ConfigError, parse_config
 from lsts_jax.episodes import GraphView, Plan
 from lsts_jax.spec import compile_spec
 from lsts_jax.student.her import HERConfig, HERStudent
@@ -272,15 +272,41 @@ def test_sac_her_learns_the_point_mass():
 
 
 def test_run_options_reach_the_her_config():
-    """--num-envs, --her-batches, --her-batch-size and --her-hidden set the HER Student's envs
-    per trial, gradient steps per cycle, samples per step (what trades interactions per second
-    against learning per interaction) and network widths."""
+    """--num-envs, --her-batches, --her-batch-size, --her-target-every and --her-hidden set the
+    HER Student's envs per trial, gradient steps per cycle, samples per step (what trades
+    interactions per second against learning per interaction), target updates and widths."""
     cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80",
-                           "--her-batch-size", "1024", "--her-hidden", "128,128"])
+                           "--her-batch-size", "1024", "--her-hidden", "128,128",
+                           "--her-target-every", "20"])
     her = cfg.her()
-    assert (her.num_envs, her.batches_per_cycle, her.batch_size, her.hidden) == (
-        64, 80, 1024, (128, 128))
+    assert (her.num_envs, her.batches_per_cycle, her.batch_size, her.hidden,
+            her.target_every) == (64, 80, 1024, (128, 128), 20)
     assert cfg.from_dict(cfg.to_dict()) == cfg       # what --resume rebuilds
     default = parse_config([])[0].her()
     assert (default.batches_per_cycle, default.batch_size, default.hidden) == (
         HERConfig().batches_per_cycle, HERConfig().batch_size, HERConfig().hidden)
+
+
+@pytest.mark.parametrize("target_every, updates", [(0, 1), (2, 2)])
+def test_targets_move_once_per_target_every_gradient_steps(target_every, updates):
+    """With learning rates 0 the networks stay put, so each polyak update halves (polyak 0.5)
+    the targets' distance to them: 4 batches per cycle move the targets once by default
+    (baselines' once per cycle) and every `target_every` steps otherwise (what keeps the
+    targets' updates per interaction when more envs fill a cycle)."""
+    cfg = dataclasses.replace(SMALL, cycles_per_chunk=1, batches_per_cycle=4, polyak=0.5,
+                              lr_actor=0.0, lr_critic=0.0, target_every=target_every)
+    _, view, st = make(BRANCHING, cfg)
+    plans = stack(route_plan(view, {0: {REACHED: 1.0}}, [True, False, False]))
+    carry = st.init_trials(jax.random.split(jax.random.PRNGKey(0), 1), plans)
+    carry = carry.replace(target=jax.tree.map(lambda t: t + 1.0, carry.target))
+    carry, _ = st.compiled_chunk()(carry, plans)
+    params, target = jax.device_get((carry.params, carry.target))
+    for name in target:
+        for p, t in zip(jax.tree.leaves(params[name]), jax.tree.leaves(target[name])):
+            np.testing.assert_allclose(t[0, REACHED] - p[0, REACHED], 0.5 ** updates, rtol=1e-5)
+            np.testing.assert_allclose(t[0, EAST] - p[0, EAST], 1.0, rtol=1e-5)   # frozen
+
+
+def test_target_every_must_divide_the_batches():
+    with pytest.raises(ConfigError, match="--her-target-every: must be 0"):
+        parse_config(["--student", "her", "--her-batches", "40", "--her-target-every", "3"])

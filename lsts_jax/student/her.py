@@ -67,6 +67,7 @@ actor, entropy temperature tuned to -dim(A), here started at 0.1 (the rewards ar
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 
 import flax.linen as nn
@@ -91,6 +92,10 @@ class HERConfig:
     rollout_len: int = 50         # steps per environment per cycle
     cycles_per_chunk: int = 5     # x = cycles_per_chunk * rollout_len * num_envs
     batches_per_cycle: int = 40   # gradient steps per cycle (baselines n_batches)
+    # gradient steps between polyak updates of the targets; 0: one update per cycle, after all
+    # batches_per_cycle steps (baselines'). More envs per cycle then mean fewer target updates
+    # per interaction; a divisor of batches_per_cycle keeps their rate per gradient step.
+    target_every: int = 0
     batch_size: int = 256         # per learner
     buffer_size: int = 2 ** 17    # transitions per trial (baselines: 1e6)
     replay_k: int = 4             # 'future' relabels with probability 1 - 1 / (1 + replay_k)
@@ -563,9 +568,9 @@ class HERStudent(Student):
                 for n in target}
 
     def learn(self, carry: HERCarry, traj, plan: Plan, key) -> HERCarry:
-        """Store the rollout, then batches_per_cycle steps of the plan's learners and their
-        target update; only learners with stored transitions change, frozen policies are
-        not touched."""
+        """Store the rollout, then batches_per_cycle steps of the plan's learners with a
+        target update after every target_every of them (or after all); only learners with
+        stored transitions change, frozen policies are not touched."""
         replay = self.store(carry.replay, traj)
         ids, valid, _ = self._learners(plan.trainable)
         m = ids.shape[0]
@@ -577,17 +582,24 @@ class HERStudent(Student):
                            traj["policy"].reshape(-1))
         target = take(carry.target)
 
-        def step(nets, k):
+        def step(target, nets, k):
             k_batch, k_loss = jax.random.split(k)
             batch, _ = jax.vmap(self.sample, in_axes=(None, 0, 0, 0))(
                 replay, cdf, ids, jax.random.split(k_batch, m))
             return jax.vmap(self._gradient_step)(*nets, target, norm, batch,
                                                  jax.random.split(k_loss, m)), None
 
-        (params, opt_state), _ = jax.lax.scan(step, (take(carry.params), take(carry.opt_state)),
-                                              jax.random.split(key, self.cfg.batches_per_cycle))
-        learned = {"params": params, "target": self._polyak(params, target),
-                   "opt_state": opt_state, "norm": norm}
+        def steps_then_polyak(nets_target, keys):
+            nets, target = nets_target
+            nets, _ = jax.lax.scan(functools.partial(step, target), nets, keys)
+            return (nets, self._polyak(nets[0], target)), None
+
+        per_update = self.cfg.target_every or self.cfg.batches_per_cycle
+        keys = jax.random.split(key, self.cfg.batches_per_cycle)
+        ((params, opt_state), target), _ = jax.lax.scan(
+            steps_then_polyak, ((take(carry.params), take(carry.opt_state)), target),
+            keys.reshape(-1, per_update, *keys.shape[1:]))
+        learned = {"params": params, "target": target, "opt_state": opt_state, "norm": norm}
         rows = jnp.where(valid & (cdf[:, -1] > 0), ids, self.num_policies)  # else dropped
         return carry.replace(replay=replay, **{
             name: jax.tree.map(lambda full, new: full.at[rows].set(new, mode="drop"),
