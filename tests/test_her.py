@@ -310,3 +310,5 @@ def test_targets_move_once_per_target_every_gradient_steps(target_every, updates
 def test_target_every_must_divide_the_batches():
     with pytest.raises(ConfigError, match="--her-target-every: must be 0"):
         parse_config(["--student", "her", "--her-batches", "40", "--her-target-every", "3"])
+    with pytest.raises(ValueError, match="target_every must be 0 or divide"):
+        HERConfig(batches_per_cycle=40, target_every=3)

@@ -92,9 +92,9 @@ class HERConfig:
     rollout_len: int = 50         # steps per environment per cycle
     cycles_per_chunk: int = 5     # x = cycles_per_chunk * rollout_len * num_envs
     batches_per_cycle: int = 40   # gradient steps per cycle (baselines n_batches)
-    # gradient steps between polyak updates of the targets; 0: one update per cycle, after all
-    # batches_per_cycle steps (baselines'). More envs per cycle then mean fewer target updates
-    # per interaction; a divisor of batches_per_cycle keeps their rate per gradient step.
+    # gradient steps between polyak updates of the targets (a divisor of batches_per_cycle);
+    # 0: one update per cycle, after all batches_per_cycle steps (baselines'), so that more
+    # envs per cycle mean fewer target updates per interaction
     target_every: int = 0
     batch_size: int = 256         # per learner
     buffer_size: int = 2 ** 17    # transitions per trial (baselines: 1e6)
@@ -119,6 +119,10 @@ class HERConfig:
             raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
         if self.buffer_rows < self.rollout_len:
             raise ValueError("buffer_size must hold at least num_envs * rollout_len transitions")
+        if self.target_every < 0 or (self.target_every
+                                     and self.batches_per_cycle % self.target_every):
+            raise ValueError(f"target_every must be 0 or divide batches_per_cycle "
+                             f"({self.batches_per_cycle}), got {self.target_every}")
 
     @property
     def buffer_rows(self) -> int:
