@@ -73,7 +73,7 @@ def test_welch_decides_samples_without_spread_without_a_warning(a, b, want):
     if want is None:
         r = stats.ttest_ind(a, b, equal_var=False)
         want = (r.statistic, r.pvalue)
-    assert (got["t"], got["p"]) == pytest.approx(want, rel=1e-6)
+    assert (got["t"], got["p"]) == pytest.approx(want)
 
 
 def test_table_files(built):
