@@ -97,6 +97,9 @@ def main(argv=None):
                          "or planar (the planar surrogate)")
     ap.add_argument("--descend", type=int, default=8,
                     help="straight steps to reach a start height before the episode")
+    ap.add_argument("--gripper", default="action", choices=("action", "closed"),
+                    help="the arm's gripper rule (envs/panda GRIPPERS): the action's a[3], "
+                         "which exploration flips, or blocked closed")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path,
                     help="JSON path (default results/panda_exploration_<device>.json)")
@@ -123,7 +126,8 @@ def main(argv=None):
             else:
                 from lsts_jax.envs.panda import OBS as layout
                 from lsts_jax.envs.panda import make
-                env, params = make(max_steps=args.descend + args.steps, start=keyframe)
+                env, params = make(max_steps=args.descend + args.steps, start=keyframe,
+                                   gripper=args.gripper)
             vstep = jax.jit(jax.vmap(env.step_env, in_axes=(None, 0, 0, None)))
             steppers[keyframe] = (env, params, lambda state, action: vstep(
                 jax.random.key(0), state, action, params), layout)  # the step draws nothing
@@ -134,7 +138,7 @@ def main(argv=None):
     created = runio.utc_now()
     config = {"episodes": args.episodes, "steps": args.steps, "descend": args.descend,
               "seed": args.seed, "moved_m": MOVED, "noise_eps": cfg.noise_eps,
-              "random_eps": cfg.random_eps,
+              "random_eps": cfg.random_eps, "gripper": args.gripper,
               "policy": "HERStudent exploration around an actor output of zero"}
     rows = []
     for i, (keyframe, h) in enumerate(starts):  # written after every start: a cut-off run

@@ -8,7 +8,6 @@ function the MJX env calls (``core.control``), and the MJX step is checked again
 physics. Episode-length MJX runs are marked slow.
 """
 
-import functools
 import os
 import subprocess
 import sys
@@ -29,9 +28,12 @@ from lsts_jax.envs.panda.core import (
     OBS_DIM,
     EEFrame,
     PandaPush,
-    control,
     goal_distance,
 )
+from lsts_jax.envs.panda.cphysics import controller as c_controller
+from lsts_jax.envs.panda.cphysics import data_at as c_data
+from lsts_jax.envs.panda.cphysics import frame as c_frame
+from lsts_jax.envs.panda.cphysics import step as c_step
 from xla import optimised
 
 # Compile the one MJX step with LLVM's expensive passes off: half the compile time on a CPU,
@@ -64,39 +66,6 @@ def step(env, reset):
     _, state = reset(key, env.default_params)
     return jax.jit(env.step_env).lower(key, state, jnp.zeros(4), env.default_params).compile(
         compiler_options=FAST_COMPILE)
-
-
-# -- plain MuJoCo driven by the env's controller ---------------------------------------------
-
-def c_frame(env, data) -> EEFrame:
-    """The end-effector frame of C MuJoCo data (after mj_forward)."""
-    lay = env.layout
-    jacp, jacr = np.zeros((3, env.mj_model.nv)), np.zeros((3, env.mj_model.nv))
-    mujoco.mj_jacSite(env.mj_model, data, jacp, jacr, lay.ee_site)
-    return EEFrame(pos=data.site_xpos[lay.ee_site].copy(),
-                   rot=data.site_xmat[lay.ee_site].reshape(3, 3).copy(),
-                   jacp=jacp[:, lay.arm_dof], jacr=jacr[:, lay.arm_dof])
-
-
-@functools.lru_cache
-def c_controller(env):
-    return jax.jit(functools.partial(control, env.layout, env.gains))
-
-
-def c_step(env, data, action):
-    """One control step of C physics: the env's controller, then its substeps."""
-    data.ctrl[:] = np.asarray(c_controller(env)(data.qpos.copy(), c_frame(env, data),
-                                                jnp.asarray(action, jnp.float32)))
-    for _ in range(env.substeps):
-        mujoco.mj_step(env.mj_model, data)
-    mujoco.mj_forward(env.mj_model, data)
-
-
-def c_data(env, qpos):
-    data = mujoco.MjData(env.mj_model)
-    data.qpos[:] = qpos
-    mujoco.mj_forward(env.mj_model, data)
-    return data
 
 
 # -- the model -------------------------------------------------------------------------------
@@ -197,6 +166,42 @@ def test_a_reset_at_pushing_height_keeps_the_cubes_clear_of_the_fingers(env):
     assert valid.any(1).all()
     chosen = first[np.arange(len(keys)), valid.argmax(1)]
     np.testing.assert_array_equal(np.concatenate([home_cubes, home_goals], 1), chosen)
+
+
+def test_a_blocked_gripper_stays_closed_whatever_the_command(env):
+    """gripper="closed": the reset closes the fingers and an open command (a[3] <= 0) leaves
+    them closed, in C physics through the env's controller; with the default rule the same
+    command opens them. Another rule is one sentence, and the rule is part of the compile key."""
+    blocked = PandaPush(start="push", gripper="closed")
+    _, state = blocked.reset_env(jax.random.key(0), blocked.default_params)
+    fingers = blocked.layout.finger_qpos
+    np.testing.assert_array_equal(np.asarray(state.qpos)[fingers], 0.0)
+    for rule, closed in ((blocked, True), (PandaPush(start="push"), False)):
+        data = c_data(rule, np.asarray(state.qpos, np.float64))
+        for _ in range(10):
+            c_step(rule, data, np.array([0.0, 0.0, 0.0, -1.0]))
+        opening = data.qpos[fingers].sum()
+        assert (opening < 2e-3) if closed else (opening > 0.5 * 2 * rule.layout.finger_open)
+    assert blocked != PandaPush(start="push") and blocked == PandaPush(start="push",
+                                                                       gripper="closed")
+    with pytest.raises(ValueError, match="gripper must be one of action, closed, got 'ajar'"):
+        PandaPush(gripper="ajar")
+
+
+def test_open_fingers_rarely_push_a_cube():
+    """The scripted pusher in C physics from the push start (benchmarks/panda_gripper.py's
+    check, 8 layouts): with its own closing command cube 1 reaches its goal in at least 7, with
+    the fingers held open in at most 1 (measured: 7 and 0); gripper="closed" ignores the open
+    command and pushes exactly as the closing command does."""
+    from lsts_jax.envs.panda.cphysics import scripted_push
+
+    free, blocked = PandaPush(start="push"), PandaPush(start="push", gripper="closed")
+    keys = [jax.random.key(seed) for seed in range(8)]
+    opened = np.full(100, -1.0)
+    closing = [scripted_push(free, k) for k in keys]
+    assert sum(t is not None for t in closing) >= 7, closing
+    assert sum(scripted_push(free, k, gripper_commands=opened) is not None for k in keys) <= 1
+    assert [scripted_push(blocked, k, gripper_commands=opened) for k in keys] == closing
 
 
 # -- the jitted MJX step ---------------------------------------------------------------------
@@ -337,6 +342,8 @@ def test_panda_domain(env):
     assert grid.shape == (1, 1, OBS_DIM) and extra.shape == (0,)
     np.testing.assert_array_equal(grid.reshape(-1), jnp.arange(OBS_DIM))
     assert domain.continuous and set(domain.goals) == {"p1", "p2"}
+    blocked = make_domain("panda", start="push", gripper="closed")
+    assert blocked.env.gripper == "closed" and blocked.notes["gripper"] == "closed"
 
 
 def test_goal_specs_are_the_p_labels(env, reset):

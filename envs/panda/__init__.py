@@ -3,7 +3,8 @@ domain). Needs the ``mjx`` extra (mujoco, mujoco-mjx).
 
 ``make() -> (env, params)``; the engine (:mod:`.core`) follows gymnax's ``Environment`` API like
 the gridworld; :mod:`.ik` is the damped least-squares controller, :mod:`.model` reads the MJCF
-(envs/assets/panda_push.xml), :mod:`.scripted` a hand-written pushing policy, :mod:`.render`
+(envs/assets/panda_push.xml), :mod:`.scripted` a hand-written pushing policy, :mod:`.cphysics`
+the same controller on plain C MuJoCo physics (tests, fast CPU checks), :mod:`.render`
 draws frames and GIFs through MuJoCo's renderer, and ``python -m lsts_jax.envs.panda --gif
 out.gif`` plays an episode. docs/PANDA.md has the whole picture.
 

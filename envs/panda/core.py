@@ -12,7 +12,9 @@ Action: float[4] in [-1, 1]. (dx, dy, dz) times 5 cm, shrunk to a norm of at mos
 commanded end-effector displacement for this control step; the target is clipped to the
 workspace box (its floor keeps the end effector, between the fingertips, 1.5 cm above the
 table: the arm's links do not collide with the table, only the fingertips do). a[3] > 0 closes
-the gripper, otherwise it opens. Each control step solves damped
+the gripper, otherwise it opens; with ``gripper="closed"`` the fingers stay closed and a[3] is
+ignored (FetchPush's and panda-gym's blocked gripper: open fingers straddle a 4 cm cube, so a
+push with them rarely moves it, docs/PANDA.md). Each control step solves damped
 least-squares IK (:mod:`.ik`) on the MJX Jacobian of the measured pose, sets the arm's position
 servos to the result, then runs ``substeps`` physics steps (8 x 5 ms = 40 ms by default).
 
@@ -36,7 +38,7 @@ effector within 5 cm of the pushing spot behind cube i, the point 5 cm behind th
 on the line from its goal through it (at the cube's centre height), where the fingers touch the
 cube's far side from the goal.
 
-Reset: the arm at the ``start`` keyframe (gripper open; ``home``, the end effector 0.33 m above
+Reset: the arm at the ``start`` keyframe (gripper open, or closed with ``gripper="closed"``; ``home``, the end effector 0.33 m above
 the table, ``low``, 0.10 m, or ``push``, 0.02 m: :data:`.layout.STARTS`), the two cubes (random
 yaw) and the two goals drawn uniformly in the table region :data:`REGION_LOW` ..
 :data:`REGION_HIGH`, all four points pairwise at least 8 cm apart (the first valid one of 64
@@ -58,6 +60,10 @@ from .ik import IKGains, joint_targets
 from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, PREDICATES, WORKSPACE_HIGH,
                      WORKSPACE_LOW, STARTS, PushEnvironment, displacement, draw_layout,
                      push_label_values)
+
+# who moves the fingers: the action's a[3] (the paper's binary gripper action), or nobody, the
+# gripper blocked closed from the reset on
+GRIPPERS = ("action", "closed")
 from .model import Layout, load_model
 
 OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
@@ -107,15 +113,19 @@ class PandaParams:
 
 class PandaPush(PushEnvironment):
     """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
-    keyframe every reset puts the arm in."""
+    keyframe every reset puts the arm in; ``gripper`` one of :data:`GRIPPERS`."""
 
     num_actions, obs_dim, params_class = 4, OBS_DIM, PandaParams
 
     def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None,
-                 start: str = "home"):
+                 start: str = "home", gripper: str = "action"):
         super().__init__()
         if start not in STARTS:
             raise ValueError(f"panda: start must be one of {', '.join(STARTS)}, got {start!r}")
+        if gripper not in GRIPPERS:
+            raise ValueError(f"panda: gripper must be one of {', '.join(GRIPPERS)}, "
+                             f"got {gripper!r}")
+        self.gripper = gripper
         self.substeps, self.max_steps, self.gains = substeps, max_steps, gains or IKGains()
         self.start = start
         self.mj_model = load_model()
@@ -125,7 +135,7 @@ class PandaPush(PushEnvironment):
         self.predicate_names = PREDICATES
 
     def _key(self):
-        return self.substeps, self.max_steps, self.gains, self.start
+        return self.substeps, self.max_steps, self.gains, self.start, self.gripper
 
     @property
     def name(self) -> str:
@@ -147,6 +157,8 @@ class PandaPush(PushEnvironment):
         lay = self.layout
         qpos = jnp.asarray(lay.home_qpos, jnp.float32).at[lay.cube_qpos].set(
             jnp.concatenate([cubes, z, quat], -1))
+        if self.gripper == "closed":
+            qpos = qpos.at[lay.finger_qpos].set(0.0)
         home = EEFrame(*(jnp.asarray(a, jnp.float32) for a in
                          (lay.home_pos, lay.home_rot, lay.home_jacp, lay.home_jacr)))
         state = PandaState(time=jnp.int32(0), qpos=qpos,
@@ -176,7 +188,7 @@ class PandaPush(PushEnvironment):
         """One control step without auto-reset: ``(obs, state, reward, terminated, info)``."""
         m = self.mjx_model
         ctrl = control(self.layout, self.gains, state.qpos, state.ee,
-                       jnp.asarray(action, jnp.float32))
+                       jnp.asarray(action, jnp.float32), self.gripper)
         data = mjx.make_data(m).replace(qpos=state.qpos, qvel=state.qvel, ctrl=ctrl)
         data = jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(m, d), data)
         state = state.replace(time=state.time + 1, qpos=data.qpos, qvel=data.qvel,
@@ -210,20 +222,21 @@ class PandaPush(PushEnvironment):
         return self.label_values(state, params) > 0
 
 
-def control(layout: Layout, gains: IKGains, qpos, ee: EEFrame, action):
+def control(layout: Layout, gains: IKGains, qpos, ee: EEFrame, action, gripper="action"):
     """ctrl[9] of one control step: the arm's IK joint targets for the commanded displacement,
-    then both fingers' targets. Takes the end-effector frame as arrays, so MJX (the env) and
-    plain MuJoCo (tests) drive the arm through the same code."""
+    then both fingers' targets (closed where ``gripper`` is "closed", whatever a[3]). Takes the
+    end-effector frame as arrays, so MJX (the env) and plain MuJoCo (:mod:`.cphysics`) drive
+    the arm through the same code."""
     move = displacement(action[:3])
     target = jnp.clip(ee.pos + move, WORKSPACE_LOW, WORKSPACE_HIGH)
     arm = joint_targets(qpos[layout.arm_qpos], jnp.asarray(layout.home_qpos[layout.arm_qpos]),
                         layout.arm_low, layout.arm_high, ee.pos, ee.rot, ee.jacp, ee.jacr,
                         target, jnp.asarray(layout.home_rot), gains)
-    fingers = jnp.where(action[3] > 0, 0.0, layout.finger_open)
+    fingers = jnp.where((action[3] > 0) | (gripper == "closed"), 0.0, layout.finger_open)
     return jnp.concatenate([arm, jnp.full((2,), fingers)])
 
 
-def make(substeps: int = 8, max_steps: int = 100, start: str = "home"):
+def make(substeps: int = 8, max_steps: int = 100, start: str = "home", gripper: str = "action"):
     """(env, params) of the push-two-cubes task, the arm starting at keyframe ``start``."""
-    env = PandaPush(substeps=substeps, max_steps=max_steps, start=start)
+    env = PandaPush(substeps=substeps, max_steps=max_steps, start=start, gripper=gripper)
     return env, env.default_params

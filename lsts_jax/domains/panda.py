@@ -41,20 +41,23 @@ def cube_goals(achieved: slice, desired: slice, dim: int, radius: float) -> dict
 
 
 @register("panda", continuous=True)
-def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home") -> Domain:
+def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home",
+          gripper: str = "action") -> Domain:
     """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step; ``start``
     the arm's reset keyframe (``home``: the end effector 0.33 m above the table; ``low``:
     0.10 m, where untrained exploration moves a cube in a few allocations, from home in none;
-    ``push``: 0.02 m, pushing height, the cubes drawn clear of the fingers: docs/PANDA.md)."""
+    ``push``: 0.02 m, pushing height, the cubes drawn clear of the fingers: docs/PANDA.md);
+    ``gripper`` ``action`` (the paper's binary gripper action) or ``closed`` (blocked closed, as
+    FetchPush and panda-gym's push: a scripted push with open fingers rarely moves a cube)."""
     from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
     from ..envs.panda.core import ACHIEVED_GOAL, DESIRED_GOAL
     from ..envs.panda.layout import GOAL_RADIUS
 
-    env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start)
+    env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start, gripper=gripper)
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
                   env.num_actions, vector_features, continuous=True,
                   goals=cube_goals(ACHIEVED_GOAL, DESIRED_GOAL, 3, GOAL_RADIUS),
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
                          "cpu_warning": CPU_WARNING,
                          "substeps": substeps, "control_dt_s": env.control_dt,
-                         "start": start})
+                         "start": start, "gripper": gripper})

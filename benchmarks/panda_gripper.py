@@ -1,0 +1,84 @@
+"""Panda push: does the gripper's state decide whether a push moves a cube?
+
+    python -m benchmarks.panda_gripper                  # 64 layouts from the push start
+    python -m benchmarks.panda_gripper --layouts 256 --start low
+
+The arm's fingers close along world y and open 8 cm apart, twice a cube's width; the palm is
+above a cube's top at pushing height. So a push with open fingers can pass around the cube
+instead of moving it. The paper's action has a binary gripper command, and HER's exploration
+around an untrained actor's output near 0 flips it about every other step. This runs the
+hand-written pusher (envs/panda/scripted.py: approach behind cube 1, push it along the line to
+its goal at 1 cm a step) in plain C MuJoCo physics (envs/panda/cphysics.py, the env's own
+controller, thousands of control steps a second on a CPU) with the gripper command replaced:
+closed every step (the pusher's own), open every step, or open with a probability per step
+(0.5: exploration around an output of 0; 0.15: a closing actor under random_eps 0.3 uniform
+actions), and, for comparison, the env's ``gripper="closed"`` rule, which ignores the command.
+Per rule: in how many layouts cube 1 reaches its goal within ``--steps`` control steps, and
+the median step. Writes benchmarks/results/panda_gripper_<device>.json (config, versions,
+device, seed) and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from lsts_jax import runio
+
+RESULTS = Path(__file__).resolve().parent / "results"
+# rule name -> (env gripper rule, probability that a step's command is "open")
+RULES = {"command closed": ("action", 0.0), "open with p 0.15": ("action", 0.15),
+         "open with p 0.5": ("action", 0.5), "command open": ("action", 1.0),
+         "env gripper=closed, command open": ("closed", 1.0)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--layouts", type=int, default=64, help="reset layouts per rule")
+    ap.add_argument("--steps", type=int, default=100, help="control steps per episode")
+    ap.add_argument("--start", default="push", help="the arm's start keyframe (home, low, push)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, help="JSON path (default results/panda_gripper_<device>.json)")
+    args = ap.parse_args(argv)
+    if args.layouts < 1 or args.steps < 1:
+        ap.error("--layouts and --steps must be positive")
+    from lsts_jax.envs.panda.core import PandaPush
+    from lsts_jax.envs.panda.cphysics import scripted_push
+    from lsts_jax.envs.panda.layout import STARTS
+    if args.start not in STARTS:
+        ap.error(f"--start must be one of {', '.join(STARTS)}, got {args.start!r}")
+
+    envs = {g: PandaPush(start=args.start, gripper=g) for g in ("action", "closed")}
+    keys = jax.random.split(jax.random.key(args.seed), args.layouts)
+    rng = np.random.default_rng(args.seed)
+    rows = []
+    for name, (gripper, p_open) in RULES.items():
+        reached = []
+        for key in keys:
+            commands = np.where(rng.random(args.steps) < p_open, -1.0, 1.0)
+            reached.append(scripted_push(envs[gripper], key, args.steps, commands))
+        done = [t for t in reached if t is not None]
+        rows.append({"rule": name, "gripper": gripper, "p_open": p_open,
+                     "reached": len(done), "layouts": args.layouts,
+                     "median_step": float(np.median(done)) if done else None,
+                     "steps": reached})
+    config = {"layouts": args.layouts, "steps": args.steps, "start": args.start,
+              "seed": args.seed, "policy": "envs/panda/scripted.py, C MuJoCo physics"}
+    out = args.out or RESULTS / f"panda_gripper_{runio.device_tag()}.json"
+    runio.write_json(str(out), {"benchmark": "panda_gripper", "created": runio.utc_now(),
+                                "config": config, **runio.provenance(), "rows": rows})
+    print(f"Scripted pusher from the {args.start} start, {args.layouts} layouts, "
+          f"{args.steps} control steps: cube 1 at its goal")
+    print(f"{'gripper rule':>34} {'reached':>9} {'median step':>12}")
+    for r in rows:
+        med = "-" if r["median_step"] is None else f"{r['median_step']:.0f}"
+        print(f"{r['rule']:>34} {r['reached']:>4}/{r['layouts']:<4} {med:>12}")
+    print(f"wrote {out}")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
