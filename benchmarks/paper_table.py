@@ -43,7 +43,14 @@ from lsts_jax.methods import METHODS
 from lsts_jax.trainer import run
 
 T_TEST_AT = 1e7
-CHECKPOINT_EVERY = 100      # teacher steps between a row's checkpoints (what --reuse resumes)
+# A row's checkpoints (what --reuse resumes): every CHECKPOINT_SECONDS of wall time, so that a
+# GPU call cut off at its limit keeps every row's progress to within a minute or so, also a
+# row that converges in few steps (session 37's LSTS^ct, checkpointed then every 100 steps,
+# lost a whole call) or one whose steps are slow; and every CHECKPOINT_EVERY teacher steps.
+# Ten search-and-rescue trials take 0.6-0.8 s a checkpoint on a 2-core CPU, so every 100 steps
+# of about 37 ms (Table 1's on an H100) would have cost about a sixth of the row's time.
+CHECKPOINT_SECONDS = 30
+CHECKPOINT_EVERY = 1000
 # the eight methods of the paper's comparison, each a row of its own in both tables
 PAPER_METHODS = ("lsts", "lsts_ct", "dirl_c", "dirl", "qrm", "gsrs", "tscl", "lfs")
 PLAIN_ROWS = {m: (m, ()) for m in PAPER_METHODS}
@@ -260,13 +267,15 @@ def _run_parallel(table, names, args, key, run_options):
 
 def _run_row(table, name, out, key, grid, run_options, resume=False):
     """One row's run: its table entry, per-trial curve on `grid`, provenance; saved in `out`.
-    The run checkpoints every CHECKPOINT_EVERY teacher steps; with `resume`, a run cut off
-    with the same configuration goes on from its checkpoint (its wall time adds up)."""
+    The run checkpoints every CHECKPOINT_EVERY teacher steps and CHECKPOINT_SECONDS seconds;
+    with `resume`, a run cut off with the same configuration goes on from its checkpoint (its
+    wall time adds up)."""
     method, options = table.rows[name]
     cfg, _ = parse_config(["--domain", table.domain, "--method", method, "--trials",
                            str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
                            "--out", out, "--progress", "false",
                            "--checkpoint-every", str(CHECKPOINT_EVERY),
+                           "--checkpoint-seconds", str(CHECKPOINT_SECONDS),
                            "--eval-every", "10", "--eval-growth", "1.05",
                            "--edge-budget", str(key["edge_budget"]),
                            *options, *run_options])

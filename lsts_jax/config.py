@@ -125,6 +125,9 @@ class RunConfig:
     unroll: int = _PPO.unroll                # scan bodies per loop iteration (student/ppo.py)
     # bookkeeping
     checkpoint_every: int = 10        # teacher steps between checkpoints (0: never)
+    # also a checkpoint once this many wall seconds have passed since the last (0: by steps
+    # only): bounds what a cut-off run loses whatever its step time (paper_table's rows)
+    checkpoint_seconds: float = 0.0
     shard: bool = True                # shard the trial axis over all devices when >1
     compact: bool = True              # drop finished trials from the running batch (halvings)
     progress: bool = True
@@ -176,6 +179,9 @@ class RunConfig:
         for name in ("eval_every", "checkpoint_every", "allocated", "horizon", "recurrent"):
             if getattr(self, name) < 0:
                 bad(name, getattr(self, name), "must be 0 or a positive integer")
+        if self.checkpoint_seconds < 0:
+            bad("checkpoint_seconds", self.checkpoint_seconds, "must be 0 (by steps only) or "
+                "a positive number of seconds")
         for name in ("budget", "edge_budget", "kappa"):
             if getattr(self, name) <= 0:
                 bad(name, getattr(self, name), "must be positive")

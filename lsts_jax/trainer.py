@@ -71,6 +71,7 @@ class Run:
     def __init__(self, cfg: RunConfig):
         self.cfg = cfg
         self.started, self.wall_before = time.perf_counter(), 0.0
+        self.checkpointed = self.started   # when the last checkpoint was written
         self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
         if "cpu_warning" in self.domain.notes and jax.default_backend() == "cpu":
             print(self.domain.notes["cpu_warning"], file=sys.stderr)
@@ -156,7 +157,18 @@ class Run:
         """Wall seconds of this run so far, compiles included, over every resumed part."""
         return self.wall_before + time.perf_counter() - self.started
 
+    def _checkpoint_due(self) -> bool:
+        """Every checkpoint_every teacher steps, and also once checkpoint_seconds of wall
+        time have passed since the last checkpoint (or the run's start): a row whose steps
+        are slow, or that converges before its first step-count checkpoint, still leaves one."""
+        cfg = self.cfg
+        by_steps = cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0
+        by_time = (cfg.checkpoint_seconds
+                   and time.perf_counter() - self.checkpointed >= cfg.checkpoint_seconds)
+        return bool(by_steps or by_time)
+
     def save_checkpoint(self):
+        self.checkpointed = time.perf_counter()
         state = {"step": self.step, "wall_s": self.elapsed(),
                  "carry": jax.device_get(self.full_carry()),
                  "live": self.live,
@@ -245,7 +257,7 @@ class Run:
             self._compact()
             if self.step in self._eval_steps:
                 self._curve_point()
-            if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
+            if self._checkpoint_due():
                 self.save_checkpoint()
         if cfg.progress:
             print(file=sys.stderr)

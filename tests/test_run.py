@@ -66,6 +66,22 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     assert got["trials"] == [dict(t) for t in want["trials"]]
 
 
+def test_a_checkpoint_once_the_wall_time_has_passed(tmp_path):
+    """--checkpoint-seconds S writes a checkpoint at the first teacher step S seconds after
+    the last one (or the start), whatever --checkpoint-every says (0 here: never by steps)."""
+    cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
+                                   "--checkpoint-every", "0", "--checkpoint-seconds", "3600"])
+    r = Run(cfg)
+    ckpt = tmp_path / "checkpoints" / "last.pkl"
+    r.train(stop_after=1)
+    assert not ckpt.exists()                  # an hour has not passed
+    r.checkpointed -= 3600                    # now it has
+    r.train(stop_after=1)
+    assert ckpt.exists() and r.read_checkpoint(str(tmp_path))["step"] == 2
+    r.train(stop_after=1)                     # the clock starts again at the checkpoint
+    assert r.read_checkpoint(str(tmp_path))["step"] == 2
+
+
 def test_compaction_parks_finished_trials(tmp_path):
     """Once at most half the batch is live, finished trials leave the running batch: their
     parked carries stay as they were, every trial still evaluates, and a checkpoint taken
@@ -150,6 +166,7 @@ def test_lfs_runs(tmp_path):
     (["--method", "nope"], "--method: choose one of"),
     (["--trials", "two"], "--trials: expected int, got 'two'"),
     (["--eta", "1.5"], "--eta: must lie in [0, 1]"),
+    (["--checkpoint-seconds", "-1"], "--checkpoint-seconds: must be 0 (by steps only)"),
     (["--spec", "achieve dor_open"], "unknown predicate 'dor_open'"),
     (["--map", "atlantis"], "unknown gridworld map 'atlantis'"),
     (["--domain", "search_rescue", "--map", "key_corridor"],
