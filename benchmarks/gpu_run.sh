@@ -100,4 +100,7 @@ for cmd in "$@"; do
              "run fewer rows per call or they cannot resume"
     fi
 done
+# how large the compilation cache grew: whether carrying it to a later session's cold first
+# call (minutes of compiles for eight rows in session 37) would fit the 64 MiB a call carries
+echo "=== compilation cache: $(du -sm /tmp/jax-cache 2>/dev/null | cut -f1) MB in $(find /tmp/jax-cache -type f 2>/dev/null | wc -l) files"
 exit $status
