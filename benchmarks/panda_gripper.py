@@ -41,7 +41,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=100, help="control steps per episode")
     ap.add_argument("--start", default="push", help="the arm's start keyframe (home, low, push)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, help="JSON path (default results/panda_gripper_<device>.json)")
+    ap.add_argument("--out", type=Path,
+                    help="JSON path (default results/panda_gripper_<device>.json)")
     args = ap.parse_args(argv)
     if args.layouts < 1 or args.steps < 1:
         ap.error("--layouts and --steps must be positive")

@@ -38,8 +38,9 @@ effector within 5 cm of the pushing spot behind cube i, the point 5 cm behind th
 on the line from its goal through it (at the cube's centre height), where the fingers touch the
 cube's far side from the goal.
 
-Reset: the arm at the ``start`` keyframe (gripper open, or closed with ``gripper="closed"``; ``home``, the end effector 0.33 m above
-the table, ``low``, 0.10 m, or ``push``, 0.02 m: :data:`.layout.STARTS`), the two cubes (random
+Reset: the arm at the ``start`` keyframe (gripper open, or closed with ``gripper="closed"``;
+``home``, the end effector 0.33 m above the table, ``low``, 0.10 m, or ``push``, 0.02 m:
+:data:`.layout.STARTS`), the two cubes (random
 yaw) and the two goals drawn uniformly in the table region :data:`REGION_LOW` ..
 :data:`REGION_HIGH`, all four points pairwise at least 8 cm apart (the first valid one of 64
 candidate draws). The region contains the end effector's x, y, so at a start below
@@ -60,11 +61,11 @@ from .ik import IKGains, joint_targets
 from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, PREDICATES, WORKSPACE_HIGH,
                      WORKSPACE_LOW, STARTS, PushEnvironment, displacement, draw_layout,
                      push_label_values)
+from .model import Layout, load_model
 
 # who moves the fingers: the action's a[3] (the paper's binary gripper action), or nobody, the
 # gripper blocked closed from the reset on
 GRIPPERS = ("action", "closed")
-from .model import Layout, load_model
 
 OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
        "object_pos": slice(7, 13), "object_vel": slice(13, 19), "goal": slice(19, 25)}
