@@ -27,6 +27,12 @@ if [ "$(cat .whl/pkg/SOURCE 2>/dev/null)" != "$(bash "$(dirname "$0")/source_has
     echo "gpu_run.sh: .whl/pkg was built from other sources than this tree's: run make gpu-wheels" >&2
     exit 1
 fi
+# A warm machine may still hold an earlier call's install (its /tmp is kept while it is held):
+# then a later call can leave .whl/mjx (37 MB) out of its carry, making room for a Panda
+# checkpoint in .resume/. Said here so that the logs show whether it happens.
+for p in mujoco gymnax; do
+    [ -d "/tmp/site/$p" ] && echo "=== /tmp/site already holds $p (an earlier call's install)"
+done
 # One wheel per file name: the mjx set repeats some of the gridworld set.
 WHEELS=$(ls .whl/gridbench/*.whl .whl/mjx/*.whl .whl/pkg/*.whl 2>/dev/null \
          | awk -F/ '!seen[$NF]++')
