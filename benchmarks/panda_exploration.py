@@ -39,6 +39,7 @@ import numpy as np
 
 from lsts_jax import runio
 from lsts_jax.domains.panda import STEPS_PER_SUBTASK
+from lsts_jax.envs.panda.layout import GRIPPERS, STARTS   # without MuJoCo: planar needs none
 from lsts_jax.student.her import HERConfig, ddpg_exploration
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -97,16 +98,15 @@ def main(argv=None):
                          "or planar (the planar surrogate)")
     ap.add_argument("--descend", type=int, default=8,
                     help="straight steps to reach a start height before the episode")
-    ap.add_argument("--gripper", default="action", choices=("action", "closed"),
-                    help="the arm's gripper rule (envs/panda GRIPPERS): the action's a[3], "
-                         "which exploration flips, or blocked closed")
+    ap.add_argument("--gripper", default="action", choices=GRIPPERS,
+                    help="the arm's gripper rule: the action's a[3], which exploration "
+                         "flips, or blocked closed")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path,
                     help="JSON path (default results/panda_exploration_<device>.json)")
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.steps < 1 or args.descend < 0:
         ap.error("--episodes and --steps must be positive and --descend not negative")
-    from lsts_jax.envs.panda.layout import STARTS   # without MuJoCo: planar needs none
 
     try:  # a keyframe name (or planar): reset there; a height: reset at home, then descend
         starts = [(h, None) if h in STARTS or h == "planar" else ("home", float(h))

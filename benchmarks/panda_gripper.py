@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from lsts_jax import runio
+from lsts_jax.envs.panda.layout import GRIPPERS, STARTS
 
 RESULTS = Path(__file__).resolve().parent / "results"
 # rule name -> (env gripper rule, probability that a step's command is "open")
@@ -39,7 +40,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--layouts", type=int, default=64, help="reset layouts per rule")
     ap.add_argument("--steps", type=int, default=100, help="control steps per episode")
-    ap.add_argument("--start", default="push", help="the arm's start keyframe (home, low, push)")
+    ap.add_argument("--start", default="push", choices=tuple(STARTS),
+                    help="the arm's start keyframe")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path,
                     help="JSON path (default results/panda_gripper_<device>.json)")
@@ -48,11 +50,8 @@ def main(argv=None):
         ap.error("--layouts and --steps must be positive")
     from lsts_jax.envs.panda.core import PandaPush
     from lsts_jax.envs.panda.cphysics import scripted_push
-    from lsts_jax.envs.panda.layout import STARTS
-    if args.start not in STARTS:
-        ap.error(f"--start must be one of {', '.join(STARTS)}, got {args.start!r}")
 
-    envs = {g: PandaPush(start=args.start, gripper=g) for g in ("action", "closed")}
+    envs = {g: PandaPush(start=args.start, gripper=g) for g in GRIPPERS}
     keys = jax.random.split(jax.random.key(args.seed), args.layouts)
     rng = np.random.default_rng(args.seed)
     rows = []

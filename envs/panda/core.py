@@ -58,14 +58,10 @@ from gymnax.environments import environment
 from mujoco import mjx
 
 from .ik import IKGains, joint_targets
-from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, PREDICATES, WORKSPACE_HIGH,
+from .layout import (CLEAR_BELOW, CLEARANCE, CUBE_HALF, GRIPPERS, PREDICATES, WORKSPACE_HIGH,
                      WORKSPACE_LOW, STARTS, PushEnvironment, displacement, draw_layout,
                      push_label_values)
 from .model import Layout, load_model
-
-# who moves the fingers: the action's a[3] (the paper's binary gripper action), or nobody, the
-# gripper blocked closed from the reset on
-GRIPPERS = ("action", "closed")
 
 OBS = {"ee_pos": slice(0, 3), "ee_vel": slice(3, 6), "gripper": slice(6, 7),
        "object_pos": slice(7, 13), "object_vel": slice(13, 19), "goal": slice(19, 25)}
@@ -114,7 +110,7 @@ class PandaParams:
 
 class PandaPush(PushEnvironment):
     """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
-    keyframe every reset puts the arm in; ``gripper`` one of :data:`GRIPPERS`."""
+    keyframe every reset puts the arm in; ``gripper`` one of :data:`.layout.GRIPPERS`."""
 
     num_actions, obs_dim, params_class = 4, OBS_DIM, PandaParams
 

@@ -18,6 +18,9 @@ from gymnax.environments import environment, spaces
 # start keyframes (the environment's ``start``, envs/assets/panda_push.xml): the end effector
 # at the same x, y and orientation, at these heights (m) above the table
 STARTS = {"home": 0.33, "low": 0.10, "push": 0.02}
+# who moves the fingers: the action's a[3] (the paper's binary gripper action), or nobody, the
+# gripper blocked closed from the reset on
+GRIPPERS = ("action", "closed")
 PREDICATES = ("p1", "p2", "near1", "near2")   # the label order of push_label_values
 CUBE_HALF = 0.02            # cube half size (m): resting cubes' centres are this high
 MAX_DISPLACEMENT = 0.05     # end-effector displacement per control step (m)
