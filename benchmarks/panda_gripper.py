@@ -21,6 +21,7 @@ device, seed) and prints a table.
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 
 import jax
@@ -34,6 +35,12 @@ RESULTS = Path(__file__).resolve().parent / "results"
 RULES = {"command closed": ("action", 0.0), "open with p 0.15": ("action", 0.15),
          "open with p 0.5": ("action", 0.5), "command open": ("action", 1.0),
          "env gripper=closed, command open": ("closed", 1.0)}
+
+
+def _command(commands, t, action):
+    """`action` with its gripper command a[3] replaced by step t's of `commands`."""
+    action[3] = commands[t]
+    return action
 
 
 def main(argv=None):
@@ -59,7 +66,8 @@ def main(argv=None):
         reached = []
         for key in keys:
             commands = np.where(rng.random(args.steps) < p_open, -1.0, 1.0)
-            reached.append(scripted_push(envs[gripper], key, args.steps, commands))
+            reached.append(scripted_push(envs[gripper], key, args.steps,
+                                         functools.partial(_command, commands)))
         done = [t for t in reached if t is not None]
         rows.append({"rule": name, "gripper": gripper, "p_open": p_open,
                      "reached": len(done), "layouts": args.layouts,

@@ -87,8 +87,8 @@ class RunConfig:
                                       # paper's) | per_edge (one policy per edge)
     qrm_is: bool = False              # QRM: truncated importance weight against the behaviour
     # student: ppo (every domain) | her (DDPG/SAC + hindsight replay, continuous domains; its
-    # settings are HERConfig's defaults, student/her.py, but for num_envs, window, her_algo,
-    # her_batches, her_batch_size, her_target_every and her_hidden) | auto: her for continuous
+    # settings are HERConfig's defaults, student/her.py, but for num_envs, window and the her_
+    # options below) | auto: her for continuous
     # domains (the paper's choice for Panda), else ppo
     student: str = "auto"
     her_algo: str = "ddpg"            # ddpg (the paper's) | sac
@@ -104,6 +104,9 @@ class RunConfig:
     her_target_every: int = _HER.target_every
     # HER: actor and critic layer widths (baselines: 3 x 256)
     her_hidden: tuple = field(default=_HER.hidden)
+    # HER: envs per trial that act without exploration noise while training, whose segments
+    # alone then fill the convergence window (0: all explore and count, baselines')
+    her_greedy_envs: int = _HER.greedy_envs
     # PPO: defaults are PPOConfig's (student/ppo.py says where each comes from)
     num_envs: int = _PPO.num_envs
     rollout_len: int = _PPO.rollout_len
@@ -176,6 +179,9 @@ class RunConfig:
             bad("her_target_every", self.her_target_every,
                 f"must be 0 (one target update per cycle) or divide --her-batches "
                 f"({self.her_batches})")
+        if not 0 <= self.her_greedy_envs < self.num_envs:
+            bad("her_greedy_envs", self.her_greedy_envs,
+                f"must be 0 or more and below --num-envs ({self.num_envs}): one env explores")
         for name in ("eval_every", "checkpoint_every", "allocated", "horizon", "recurrent"):
             if getattr(self, name) < 0:
                 bad(name, getattr(self, name), "must be 0 or a positive integer")
@@ -243,7 +249,7 @@ class RunConfig:
     def her(self) -> HERConfig:
         return HERConfig(algo=self.her_algo, num_envs=self.num_envs, window=self.window,
                          batches_per_cycle=self.her_batches, batch_size=self.her_batch_size,
-                         target_every=self.her_target_every,
+                         target_every=self.her_target_every, greedy_envs=self.her_greedy_envs,
                          hidden=tuple(int(h) for h in self.her_hidden))
 
     def ppo(self) -> PPOConfig:

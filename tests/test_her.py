@@ -272,19 +272,46 @@ def test_sac_her_learns_the_point_mass():
 
 
 def test_run_options_reach_the_her_config():
-    """--num-envs, --her-batches, --her-batch-size, --her-target-every and --her-hidden set the
-    HER Student's envs per trial, gradient steps per cycle, samples per step (what trades
-    interactions per second against learning per interaction), target updates and widths."""
+    """--num-envs, --her-batches, --her-batch-size, --her-target-every, --her-hidden and
+    --her-greedy-envs set the HER Student's envs per trial, gradient steps per cycle, samples
+    per step (what trades interactions per second against learning per interaction), target
+    updates, widths and noise-free envs."""
     cfg, _ = parse_config(["--student", "her", "--num-envs", "64", "--her-batches", "80",
                            "--her-batch-size", "1024", "--her-hidden", "128,128",
-                           "--her-target-every", "20"])
+                           "--her-target-every", "20", "--her-greedy-envs", "8"])
     her = cfg.her()
     assert (her.num_envs, her.batches_per_cycle, her.batch_size, her.hidden,
-            her.target_every) == (64, 80, 1024, (128, 128), 20)
+            her.target_every, her.greedy_envs) == (64, 80, 1024, (128, 128), 20, 8)
     assert cfg.from_dict(cfg.to_dict()) == cfg       # what --resume rebuilds
     default = parse_config([])[0].her()
     assert (default.batches_per_cycle, default.batch_size, default.hidden) == (
         HERConfig().batches_per_cycle, HERConfig().batch_size, HERConfig().hidden)
+
+
+def test_greedy_envs_act_with_the_actor_and_alone_fill_the_window():
+    """With greedy_envs 3 of 8 the last three envs act with the actor's own action while
+    training and the other five explore; with one step per segment (allocated 1) every env ends
+    25 segments a cycle, and the convergence window counts exactly the greedy envs' 3 x 25 while
+    the Teacher's statistics keep all 8 x 25."""
+    cfg = dataclasses.replace(SMALL, cycles_per_chunk=1, greedy_envs=3)
+    _, view, st = make(BRANCHING, cfg, allocated=1)
+    plans = stack(route_plan(view, {0: {REACHED: 1.0}}, [True, False, False]))
+    carry = st.init_trials(jax.random.split(jax.random.PRNGKey(7), 1), plans)
+    start = one(carry)
+    carry, stats = st.compiled_chunk()(carry, plans)
+    after, stats = one(carry), jax.device_get(stats)
+    rows = {name: v[:cfg.rollout_len] for name, v in after.replay.data.items()}
+    assert (rows["policy"] == REACHED).all()
+    x = jax.vmap(jax.vmap(st._input))(rows["obs"], rows["vx"])
+    norm = {name: v[REACHED] for name, v in start.norm.items()}
+    actor = jax.tree.map(lambda v: v[REACHED], start.params["actor"])
+    mu = np.asarray(st.algo.actor.apply(actor, st._normalise(norm, x)))
+    np.testing.assert_allclose(rows["action"][:, 5:], mu[:, 5:], rtol=1e-5, atol=1e-6)
+    assert (np.abs(rows["action"][:, :5] - mu[:, :5]).max(-1) > 1e-3).all()
+    assert int(stats.segments[0, REACHED]) == 8 * cfg.rollout_len
+    assert int(after.out_head[REACHED]) == 3 * cfg.rollout_len
+    with pytest.raises(ValueError, match="greedy_envs must lie in"):
+        HERConfig(num_envs=8, greedy_envs=8)
 
 
 @pytest.mark.parametrize("target_every, updates", [(0, 1), (2, 2)])
@@ -308,6 +335,8 @@ def test_targets_move_once_per_target_every_gradient_steps(target_every, updates
 
 
 def test_target_every_must_divide_the_batches():
+    with pytest.raises(ConfigError, match="--her-greedy-envs: must be 0 or more and below"):
+        parse_config(["--student", "her", "--num-envs", "16", "--her-greedy-envs", "16"])
     with pytest.raises(ConfigError, match="--her-target-every: must be 0"):
         parse_config(["--student", "her", "--her-batches", "40", "--her-target-every", "3"])
     with pytest.raises(ValueError, match="target_every must be 0 or divide"):

@@ -197,11 +197,13 @@ def test_open_fingers_rarely_push_a_cube():
 
     free, blocked = PandaPush(start="push"), PandaPush(start="push", gripper="closed")
     keys = [jax.random.key(seed) for seed in range(8)]
-    opened = np.full(100, -1.0)
+    def opened(t, action):
+        return np.concatenate([action[:3], [-1.0]])
+
     closing = [scripted_push(free, k) for k in keys]
     assert sum(t is not None for t in closing) >= 7, closing
-    assert sum(scripted_push(free, k, gripper_commands=opened) is not None for k in keys) <= 1
-    assert [scripted_push(blocked, k, gripper_commands=opened) for k in keys] == closing
+    assert sum(scripted_push(free, k, perturb=opened) is not None for k in keys) <= 1
+    assert [scripted_push(blocked, k, perturb=opened) for k in keys] == closing
 
 
 # -- the jitted MJX step ---------------------------------------------------------------------

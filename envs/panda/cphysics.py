@@ -70,17 +70,18 @@ def cube_positions(env: PandaPush, data: mujoco.MjData) -> np.ndarray:
     return data.qpos[env.layout.cube_qpos[:, :3]].copy()
 
 
-def scripted_push(env: PandaPush, key, steps: int = 100, gripper_commands=None):
+def scripted_push(env: PandaPush, key, steps: int = 100, perturb=None):
     """The control step (1-based) at which the scripted pusher (:mod:`.scripted`) first brings
     cube 1 within the goal radius of its goal in C physics from ``env.reset_env(key)``'s
-    layout, or None within `steps`. `gripper_commands` (float[steps], optional) replaces the
-    pusher's own a[3] (always close) step by step: -1 opens, random signs mimic exploration."""
+    layout, or None within `steps`. `perturb(t, action) -> action` (optional) changes the
+    pusher's action at step t before it is applied: another gripper command, or exploration
+    noise, to ask what a good policy achieves under either."""
     _, state = _reset(env)(key)
     data, goals = data_at(env, np.asarray(state.qpos, np.float64)), np.asarray(state.goals)
     for t in range(steps):
         action = np.array(_pusher()(observation(env, data, goals)))
-        if gripper_commands is not None:
-            action[3] = gripper_commands[t]
+        if perturb is not None:
+            action = np.asarray(perturb(t, action))
         step(env, data, action)
         if np.linalg.norm(cube_positions(env, data)[0] - goals[0]) < GOAL_RADIUS:
             return t + 1

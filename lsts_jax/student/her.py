@@ -19,7 +19,9 @@ transition carries the policy that acted. A cycle gathers the plan's learners (a
 ``max_learners``), samples each learner's batch from its own transitions only, updates them and
 scatters them back: frozen policies are never touched, so they stay bit-identical, and the
 update costs the learners' networks only. Which policies learn is data: no recompiles. Frozen
-policies (chain-mode prefix walks) and evaluation act without exploration noise.
+policies (chain-mode prefix walks) and evaluation act without exploration noise, and so do
+the last ``greedy_envs`` envs of a trial while training, when set: then only their segments fill
+the convergence test's window (the actor's success, not the explorer's; `HERConfig`).
 
 **Learning signal.** Baselines' sparse reward, from the success test: 0 on the step that
 succeeds (terminal), -1 on every other step. A failure that no goal change could undo (a broken
@@ -113,10 +115,21 @@ class HERConfig:
     norm_eps: float = 0.01
     hidden: tuple[int, ...] = (256, 256, 256)
     window: int = 100             # per-policy outcome window (the convergence test's W)
+    # envs (the last ones of each trial) that act with the actor's own action while training;
+    # when > 0, only their segments fill the convergence test's window, so that the test asks
+    # whether the policy (the actor, as the paper's criterion says) reaches the edge's goal,
+    # not whether it does so under exploration noise: on the arm a stray uniform action beside
+    # a cube knocks it off its line, and a scripted pusher explored that way reaches its goal
+    # in about half the layouts (benchmarks/panda_noise_ceiling.py). Their transitions are
+    # replayed as every other env's. 0: every env explores and fills the window (baselines')
+    greedy_envs: int = 0
 
     def __post_init__(self):
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        if not 0 <= self.greedy_envs < self.num_envs:
+            raise ValueError(f"greedy_envs must lie in [0, num_envs) (one env at least "
+                             f"explores), got {self.greedy_envs} of {self.num_envs}")
         if self.buffer_rows < self.rollout_len:
             raise ValueError("buffer_size must hold at least num_envs * rollout_len transitions")
         if self.target_every < 0 or (self.target_every
@@ -137,6 +150,11 @@ class HERConfig:
     @property
     def chunk_interactions(self) -> int:
         return self.cycles_per_chunk * self.rollout_len * self.num_envs
+
+    @property
+    def exploring(self) -> np.ndarray:
+        """bool[num_envs]: the envs that explore while training (all but the greedy ones)."""
+        return np.arange(self.num_envs) < self.num_envs - self.greedy_envs
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -456,7 +474,8 @@ class HERStudent(Student):
         vx = jax.vmap(self.view.extra)(slots)
         x = jax.vmap(self._input)(slots.obs, vx)
         pol = jax.vmap(self.view.policy)(slots)
-        action = self._actions(acting, x, pol, k_act, ~slots.prefix & train)
+        explore = ~slots.prefix & train & jnp.asarray(self.cfg.exploring)
+        action = self._actions(acting, x, pol, k_act, explore)
         memory, moved, nxt, info, term = self._advance(plan, memory, slots, action,
                                                        *jax.random.split(k_step, 3))
         timeout = (slots.t_seg + 1 >= self.time_limit) & ~term
@@ -615,6 +634,10 @@ class HERStudent(Student):
         `train=False` only acts, without noise (evaluation)."""
         k = self.num_policies
         carry = self.restart_if_replanned(carry, plan)
+        # the envs whose segments the convergence window counts (HERConfig.greedy_envs)
+        greedy = train and self.cfg.greedy_envs > 0
+        window_envs = jnp.asarray(~self.cfg.exploring if greedy else np.ones(self.cfg.num_envs,
+                                                                             bool))
 
         def cycle(c, _):
             key, k_roll, k_learn = jax.random.split(c.key, 3)
@@ -623,8 +646,9 @@ class HERStudent(Student):
                           interactions=c.interactions + traj["policy"].size)
             if train:
                 c = self.learn(c, traj, plan, k_learn)
+            counted = traj["done"] & window_envs
             outcomes, head = ring_push(c.outcomes, c.out_head, traj["policy"].reshape(-1),
-                                       traj["done"].reshape(-1), traj["success"].reshape(-1), k)
+                                       counted.reshape(-1), traj["success"].reshape(-1), k)
             return c.replace(outcomes=outcomes, out_head=head), cycle_stats(traj, plan, train, k)
 
         carry, stats = jax.lax.scan(cycle, carry, None, self.cfg.cycles_per_chunk)
