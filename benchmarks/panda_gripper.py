@@ -27,10 +27,12 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from lsts_jax import runio
 from lsts_jax.envs.panda.layout import GRIPPERS, STARTS
 
-RESULTS = Path(__file__).resolve().parent / "results"
+try:
+    from benchmarks.scripted_pusher import push_row, report
+except ImportError:      # run as a script: benchmarks/ itself is on the path
+    from scripted_pusher import push_row, report
 # rule name -> (env gripper rule, probability that a step's command is "open")
 RULES = {"command closed": ("action", 0.0), "open with p 0.15": ("action", 0.15),
          "open with p 0.5": ("action", 0.5), "command open": ("action", 1.0),
@@ -56,35 +58,21 @@ def main(argv=None):
     if args.layouts < 1 or args.steps < 1:
         ap.error("--layouts and --steps must be positive")
     from lsts_jax.envs.panda.core import PandaPush
-    from lsts_jax.envs.panda.cphysics import scripted_push
 
     envs = {g: PandaPush(start=args.start, gripper=g) for g in GRIPPERS}
     keys = jax.random.split(jax.random.key(args.seed), args.layouts)
     rng = np.random.default_rng(args.seed)
     rows = []
     for name, (gripper, p_open) in RULES.items():
-        reached = []
-        for key in keys:
-            commands = np.where(rng.random(args.steps) < p_open, -1.0, 1.0)
-            reached.append(scripted_push(envs[gripper], key, args.steps,
-                                         functools.partial(_command, commands)))
-        done = [t for t in reached if t is not None]
-        rows.append({"rule": name, "gripper": gripper, "p_open": p_open,
-                     "reached": len(done), "layouts": args.layouts,
-                     "median_step": float(np.median(done)) if done else None,
-                     "steps": reached})
+        commands = [np.where(rng.random(args.steps) < p_open, -1.0, 1.0) for _ in keys]
+        row = push_row(envs[gripper], keys, args.steps,
+                       [functools.partial(_command, c) for c in commands])
+        rows.append({"rule": name, "gripper": gripper, "p_open": p_open, **row})
     config = {"layouts": args.layouts, "steps": args.steps, "start": args.start,
               "seed": args.seed, "policy": "envs/panda/scripted.py, C MuJoCo physics"}
-    out = args.out or RESULTS / f"panda_gripper_{runio.device_tag()}.json"
-    runio.write_json(str(out), {"benchmark": "panda_gripper", "created": runio.utc_now(),
-                                "config": config, **runio.provenance(), "rows": rows})
-    print(f"Scripted pusher from the {args.start} start, {args.layouts} layouts, "
-          f"{args.steps} control steps: cube 1 at its goal")
-    print(f"{'gripper rule':>34} {'reached':>9} {'median step':>12}")
-    for r in rows:
-        med = "-" if r["median_step"] is None else f"{r['median_step']:.0f}"
-        print(f"{r['rule']:>34} {r['reached']:>4}/{r['layouts']:<4} {med:>12}")
-    print(f"wrote {out}")
+    report("panda_gripper", f"Scripted pusher from the {args.start} start, {args.layouts} "
+           f"layouts, {args.steps} control steps: cube 1 at its goal", config, rows,
+           "gripper rule", list(RULES), args.out)
     return rows
 
 

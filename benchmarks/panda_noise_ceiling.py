@@ -25,13 +25,14 @@ import functools
 from pathlib import Path
 
 import jax
-import numpy as np
 
-from lsts_jax import runio
 from lsts_jax.domains.panda import STEPS_PER_SUBTASK
 from lsts_jax.student.her import HERConfig, ddpg_exploration
 
-RESULTS = Path(__file__).resolve().parent / "results"
+try:
+    from benchmarks.scripted_pusher import push_row, report
+except ImportError:      # run as a script: benchmarks/ itself is on the path
+    from scripted_pusher import push_row, report
 # (random_eps, noise_eps): none, baselines' (the runs'), and each half of it alone or smaller
 SETTINGS = ((0.0, 0.0), (0.3, 0.2), (0.3, 0.0), (0.0, 0.2), (0.1, 0.1), (0.1, 0.2))
 
@@ -59,38 +60,24 @@ def main(argv=None):
     if args.layouts < 1 or args.steps < 1:
         ap.error("--layouts and --steps must be positive")
     from lsts_jax.envs.panda.core import PandaPush
-    from lsts_jax.envs.panda.cphysics import scripted_push
 
     env = PandaPush(start="push", gripper="closed")
     layout_keys = jax.random.split(jax.random.key(args.seed), args.layouts)
     noise_keys = jax.random.split(jax.random.key(args.seed + 1), args.layouts)
     rows = []
     for random_eps, noise_eps in SETTINGS:
-        reached = [scripted_push(env, key, args.steps,
-                                 functools.partial(_explored, random_eps, noise_eps, nkey))
-                   for key, nkey in zip(layout_keys, noise_keys)]
-        done = [t for t in reached if t is not None]
-        rows.append({"random_eps": random_eps, "noise_eps": noise_eps,
-                     "reached": len(done), "layouts": args.layouts,
-                     "median_step": float(np.median(done)) if done else None,
-                     "steps": reached})
-        print(f"random_eps {random_eps}, noise_eps {noise_eps}: {len(done)}/{args.layouts}",
-              flush=True)
+        row = push_row(env, layout_keys, args.steps,
+                       [functools.partial(_explored, random_eps, noise_eps, k)
+                        for k in noise_keys])
+        rows.append({"random_eps": random_eps, "noise_eps": noise_eps, **row})
     config = {"layouts": args.layouts, "steps": args.steps, "start": "push",
               "gripper": "closed", "seed": args.seed,
               "policy": "envs/panda/scripted.py through student/her.py's ddpg_exploration, "
                         "C MuJoCo physics"}
-    out = args.out or RESULTS / f"panda_noise_ceiling_{runio.device_tag()}.json"
-    runio.write_json(str(out), {"benchmark": "panda_noise_ceiling", "created": runio.utc_now(),
-                                "config": config, **runio.provenance(), "rows": rows})
-    print(f"Scripted pusher from the push start, gripper closed, {args.layouts} layouts, "
-          f"{args.steps} control steps: cube 1 at its goal")
-    print(f"{'random_eps':>10} {'noise_eps':>9} {'reached':>9} {'median step':>12}")
-    for r in rows:
-        med = "-" if r["median_step"] is None else f"{r['median_step']:.0f}"
-        print(f"{r['random_eps']:>10} {r['noise_eps']:>9} {r['reached']:>4}/{r['layouts']:<4} "
-              f"{med:>12}")
-    print(f"wrote {out}")
+    report("panda_noise_ceiling", f"Scripted pusher from the push start, gripper closed, "
+           f"{args.layouts} layouts, {args.steps} control steps: cube 1 at its goal", config,
+           rows, "random_eps / noise_eps",
+           [f"{r['random_eps']} / {r['noise_eps']}" for r in rows], args.out)
     return rows
 
 
