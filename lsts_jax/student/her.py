@@ -120,7 +120,7 @@ class HERConfig:
     # whether the policy (the actor, as the paper's criterion says) reaches the edge's goal,
     # not whether it does so under exploration noise: on the arm a stray uniform action beside
     # a cube knocks it off its line, and a scripted pusher explored that way reaches its goal
-    # in about half the layouts (benchmarks/panda_noise_ceiling.py). Their transitions are
+    # in 41 % of layouts against 97 % (benchmarks/panda_noise_ceiling.py). Their transitions are
     # replayed as every other env's. 0: every env explores and fills the window (baselines')
     greedy_envs: int = 0
 
