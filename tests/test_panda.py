@@ -206,6 +206,25 @@ def test_open_fingers_rarely_push_a_cube():
     assert [scripted_push(blocked, k, perturb=opened) for k in keys] == closing
 
 
+def test_exploration_noise_spoils_most_scripted_pushes():
+    """benchmarks/panda_noise_ceiling.py's claim on its `--layouts 8` layouts: the scripted pusher
+    with the gripper blocked reaches cube 1's goal within a sub-task's 50 control steps in
+    at least 7 without noise, and in at most 5 through HER's own exploration (random_eps 0.3,
+    noise_eps 0.2; measured 8 and 3): why the exploring window stays below eta on the arm."""
+    import functools
+
+    from benchmarks.panda_noise_ceiling import _explored
+    from benchmarks.scripted_pusher import push_row
+
+    env = PandaPush(start="push", gripper="closed")
+    layouts = jax.random.split(jax.random.key(0), 8)
+    noise = jax.random.split(jax.random.key(1), 8)
+    clean = push_row(env, layouts, 50, [None] * 8)
+    explored = push_row(env, layouts, 50, [functools.partial(_explored, 0.3, 0.2, k)
+                                           for k in noise])
+    assert clean["reached"] >= 7 and explored["reached"] <= 5, (clean, explored)
+
+
 # -- the jitted MJX step ---------------------------------------------------------------------
 
 def test_one_jitted_step(env, reset, step):
