@@ -20,9 +20,7 @@ device, seed) and prints a table.
 
 from __future__ import annotations
 
-import argparse
 import functools
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -30,9 +28,9 @@ import numpy as np
 from lsts_jax.envs.panda.layout import GRIPPERS, STARTS
 
 try:
-    from benchmarks.scripted_pusher import push_row, report
+    from benchmarks import scripted_pusher
 except ImportError:      # run as a script: benchmarks/ itself is on the path
-    from scripted_pusher import push_row, report
+    import scripted_pusher
 # rule name -> (env gripper rule, probability that a step's command is "open")
 RULES = {"command closed": ("action", 0.0), "open with p 0.15": ("action", 0.15),
          "open with p 0.5": ("action", 0.5), "command open": ("action", 1.0),
@@ -46,17 +44,10 @@ def _command(commands, t, action):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--layouts", type=int, default=64, help="reset layouts per rule")
-    ap.add_argument("--steps", type=int, default=100, help="control steps per episode")
+    ap = scripted_pusher.parser(__doc__, "panda_gripper", steps=100, per="rule")
     ap.add_argument("--start", default="push", choices=tuple(STARTS),
                     help="the arm's start keyframe")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path,
-                    help="JSON path (default results/panda_gripper_<device>.json)")
-    args = ap.parse_args(argv)
-    if args.layouts < 1 or args.steps < 1:
-        ap.error("--layouts and --steps must be positive")
+    args = scripted_pusher.parse(ap, argv)
     from lsts_jax.envs.panda.core import PandaPush
 
     envs = {g: PandaPush(start=args.start, gripper=g) for g in GRIPPERS}
@@ -65,14 +56,15 @@ def main(argv=None):
     rows = []
     for name, (gripper, p_open) in RULES.items():
         commands = [np.where(rng.random(args.steps) < p_open, -1.0, 1.0) for _ in keys]
-        row = push_row(envs[gripper], keys, args.steps,
-                       [functools.partial(_command, c) for c in commands])
+        row = scripted_pusher.push_row(envs[gripper], keys, args.steps,
+                                       [functools.partial(_command, c) for c in commands])
         rows.append({"rule": name, "gripper": gripper, "p_open": p_open, **row})
     config = {"layouts": args.layouts, "steps": args.steps, "start": args.start,
               "seed": args.seed, "policy": "envs/panda/scripted.py, C MuJoCo physics"}
-    report("panda_gripper", f"Scripted pusher from the {args.start} start, {args.layouts} "
-           f"layouts, {args.steps} control steps: cube 1 at its goal", config, rows,
-           "gripper rule", list(RULES), args.out)
+    title = (f"Scripted pusher from the {args.start} start, {args.layouts} layouts, "
+             f"{args.steps} control steps: cube 1 at its goal")
+    scripted_pusher.report("panda_gripper", title, config, rows, "gripper rule", list(RULES),
+                           args.out)
     return rows
 
 

@@ -20,9 +20,7 @@ and prints a table.
 
 from __future__ import annotations
 
-import argparse
 import functools
-from pathlib import Path
 
 import jax
 
@@ -30,9 +28,9 @@ from lsts_jax.domains.panda import STEPS_PER_SUBTASK
 from lsts_jax.student.her import HERConfig, ddpg_exploration
 
 try:
-    from benchmarks.scripted_pusher import push_row, report
+    from benchmarks import scripted_pusher
 except ImportError:      # run as a script: benchmarks/ itself is on the path
-    from scripted_pusher import push_row, report
+    import scripted_pusher
 # (random_eps, noise_eps): none, baselines' (the runs'), and each half of it alone or smaller
 SETTINGS = ((0.0, 0.0), (0.3, 0.2), (0.3, 0.0), (0.0, 0.2), (0.1, 0.1), (0.1, 0.2))
 
@@ -49,16 +47,9 @@ def _explored(random_eps, noise_eps, key, t, action):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--layouts", type=int, default=64, help="reset layouts per setting")
-    ap.add_argument("--steps", type=int, default=STEPS_PER_SUBTASK,
-                    help="control steps per episode (default: a sub-task's allocation)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path,
-                    help="JSON path (default results/panda_noise_ceiling_<device>.json)")
-    args = ap.parse_args(argv)
-    if args.layouts < 1 or args.steps < 1:
-        ap.error("--layouts and --steps must be positive")
+    ap = scripted_pusher.parser(__doc__, "panda_noise_ceiling", steps=STEPS_PER_SUBTASK,
+                                per="setting")          # default: a sub-task's allocation
+    args = scripted_pusher.parse(ap, argv)
     from lsts_jax.envs.panda.core import PandaPush
 
     env = PandaPush(start="push", gripper="closed")
@@ -66,18 +57,18 @@ def main(argv=None):
     noise_keys = jax.random.split(jax.random.key(args.seed + 1), args.layouts)
     rows = []
     for random_eps, noise_eps in SETTINGS:
-        row = push_row(env, layout_keys, args.steps,
-                       [functools.partial(_explored, random_eps, noise_eps, k)
-                        for k in noise_keys])
+        row = scripted_pusher.push_row(env, layout_keys, args.steps,
+                                       [functools.partial(_explored, random_eps, noise_eps, k)
+                                        for k in noise_keys])
         rows.append({"random_eps": random_eps, "noise_eps": noise_eps, **row})
     config = {"layouts": args.layouts, "steps": args.steps, "start": "push",
               "gripper": "closed", "seed": args.seed,
               "policy": "envs/panda/scripted.py through student/her.py's ddpg_exploration, "
                         "C MuJoCo physics"}
-    report("panda_noise_ceiling", f"Scripted pusher from the push start, gripper closed, "
-           f"{args.layouts} layouts, {args.steps} control steps: cube 1 at its goal", config,
-           rows, "random_eps / noise_eps",
-           [f"{r['random_eps']} / {r['noise_eps']}" for r in rows], args.out)
+    title = (f"Scripted pusher from the push start, gripper closed, {args.layouts} layouts, "
+             f"{args.steps} control steps: cube 1 at its goal")
+    scripted_pusher.report("panda_noise_ceiling", title, config, rows, "random_eps / noise_eps",
+                           [f"{r['random_eps']} / {r['noise_eps']}" for r in rows], args.out)
     return rows
 
 

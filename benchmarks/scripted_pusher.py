@@ -5,6 +5,7 @@ and the JSON file plus printed table of such rows."""
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,26 @@ import numpy as np
 from lsts_jax import runio
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def parser(doc: str, benchmark: str, steps: int, per: str) -> argparse.ArgumentParser:
+    """The options every such benchmark takes: --layouts (per `per`), --steps (default
+    `steps`), --seed and --out (default results/<benchmark>_<device>.json)."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--layouts", type=int, default=64, help=f"reset layouts per {per}")
+    ap.add_argument("--steps", type=int, default=steps, help="control steps per episode")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path,
+                    help=f"JSON path (default results/{benchmark}_<device>.json)")
+    return ap
+
+
+def parse(ap: argparse.ArgumentParser, argv) -> argparse.Namespace:
+    """`ap`'s arguments, refused in one sentence unless --layouts and --steps are positive."""
+    args = ap.parse_args(argv)
+    if args.layouts < 1 or args.steps < 1:
+        ap.error("--layouts and --steps must be positive")
+    return args
 
 
 def push_row(env, keys, steps: int, perturbs) -> dict:

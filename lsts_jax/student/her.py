@@ -634,10 +634,9 @@ class HERStudent(Student):
         `train=False` only acts, without noise (evaluation)."""
         k = self.num_policies
         carry = self.restart_if_replanned(carry, plan)
-        # the envs whose segments the convergence window counts (HERConfig.greedy_envs)
-        greedy = train and self.cfg.greedy_envs > 0
-        window_envs = jnp.asarray(~self.cfg.exploring if greedy else np.ones(self.cfg.num_envs,
-                                                                             bool))
+        # the envs whose segments the convergence window counts: the greedy ones while
+        # training, if there are any (HERConfig.greedy_envs), else all
+        window_envs = ~self.cfg.exploring if train and self.cfg.greedy_envs else True
 
         def cycle(c, _):
             key, k_roll, k_learn = jax.random.split(c.key, 3)
