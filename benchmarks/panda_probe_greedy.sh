@@ -30,14 +30,17 @@ else
           --her-batches 320 --her-batch-size 256 --her-target-every 40 --her-greedy-envs 8
           --out "$run")
 fi
-# The metrics every 30 s as well, so that a call the device cuts off before `timeout` ends
-# (less device time left than asked) still returns the windows up to then in results.tgz.
-keep_metrics() { while sleep 30; do [ -f "$run/metrics.jsonl" ] && cp "$run/metrics.jsonl" "$kept/"; done; }
-keep_metrics & keeper=$!
+# the run's small files into $kept: every 30 s while it runs, so that a call the device cuts
+# off before `timeout` ends (less device time left than asked) still returns the windows up
+# to then in results.tgz, and once more at the end
+keep() {
+    for f in config.json metrics.jsonl summary.json; do
+        [ -f "$run/$f" ] && cp "$run/$f" "$kept/"
+    done
+}
+(while sleep 30; do keep; done) & keeper=$!
 timeout "${1:-540}" python3 -m lsts_jax.run "${what[@]}" >> "$kept.log" 2>&1
 echo "$run: status $?"
-kill "$keeper"
-for f in config.json metrics.jsonl summary.json; do
-    [ -f "$run/$f" ] && cp "$run/$f" "$kept/"
-done
+kill "$keeper" && wait "$keeper" 2>/dev/null
+keep
 tail -c 400 "$kept.log" | tr '\r' '\n' | tail -n 3
