@@ -20,10 +20,19 @@ import jax
 class GoalSpec:
     """A goal predicate as hindsight relabelling (student/her.py) sees it: the predicate holds
     exactly when ``||achieved(obs) - obs[..., desired]|| < threshold``. The desired goal must be
-    a slice of the observation vector, so that a relabelled goal can be written into it."""
+    a slice of the observation vector, so that a relabelled goal can be written into it.
+    `derive`, where given, recomputes what else in the observation is a function of the
+    desired goal after it is written (Panda's pushing spot behind a cube, on the line from its
+    goal), so that a relabelled observation is one the environment could have produced."""
     achieved: Callable[[jax.Array], jax.Array]   # obs [..., D] -> achieved goal [..., G]
     desired: slice                                # obs[..., desired]: the desired goal [..., G]
     threshold: float
+    derive: Callable[[jax.Array], jax.Array] | None = None   # obs [..., D] -> obs [..., D]
+
+    def substitute(self, obs: jax.Array, goal: jax.Array) -> jax.Array:
+        """`obs` [..., D] with `goal` [..., G] as its desired goal (and `derive` applied)."""
+        obs = obs.at[..., self.desired].set(goal)
+        return obs if self.derive is None else self.derive(obs)
 
 
 @dataclass(frozen=True)

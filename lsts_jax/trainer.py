@@ -356,7 +356,9 @@ class Run:
                                 "any_order": cfg.any_order,
                                 # graph edges trained as sub-tasks; None: the whole task
                                 "sub_tasks": (self.view.num_tasks
-                                              if isinstance(self.view, GraphView) else None)},
+                                              if isinstance(self.view, GraphView) else None),
+                                # the edges whose transitions HER relabels (HER only)
+                                "relabelled": self._relabelled_edges()},
                    "trials": trials,
                    "interactions_mean": float(inter.mean()), "interactions_sd": float(inter.std()),
                    "final_success_mean": float(fs.mean()), "final_success_sd": float(fs.std()),
@@ -366,6 +368,13 @@ class Run:
         self._write_curves()
         self._plots(summary)
         return summary
+
+    def _relabelled_edges(self) -> list[str] | None:
+        """The task names of the policies that the HER Student relabels; None for others."""
+        if not hasattr(self.student, "relabelled_policies"):
+            return None
+        return [self.view.task_name(k)
+                for k in np.flatnonzero(self.student.relabelled_policies())]
 
     def _write_curves(self):
         k = self.view.num_tasks

@@ -368,7 +368,8 @@ def test_panda_domain(env):
 
 
 def test_goal_specs_are_the_p_labels(env, reset):
-    """Hindsight relabelling's view of p1, p2 (Domain.goals) agrees with the labels."""
+    """Hindsight relabelling's view of p1, p2 (Domain.goals), and with ``spots`` of near1 and
+    near2, agrees with the labels."""
     from lsts_jax.domain import make_domain
 
     goals = make_domain("panda").goals
@@ -378,6 +379,16 @@ def test_goal_specs_are_the_p_labels(env, reset):
     for i, name in enumerate(("p1", "p2")):
         g = goals[name]
         d = np.linalg.norm(np.asarray(g.achieved(obs) - obs[:, g.desired]), axis=-1)
+        np.testing.assert_allclose(values[:, i], g.threshold - d, atol=1e-6)
+    # with the spots in the observation (after the 25 floats, unchanged), near1 and near2
+    # are goals too, the end effector against its spot: the same values
+    spotted = make_domain("panda", spots=True)
+    assert spotted.env.observation_dim == OBS_DIM + 6 and spotted.notes["spots"]
+    obs6 = jax.vmap(spotted.env.get_obs)(state)
+    np.testing.assert_array_equal(obs6[:, :OBS_DIM], obs)
+    for i, name in enumerate(("p1", "p2", "near1", "near2")):
+        g = spotted.goals[name]
+        d = np.linalg.norm(np.asarray(g.achieved(obs6) - obs6[:, g.desired]), axis=-1)
         np.testing.assert_allclose(values[:, i], g.threshold - d, atol=1e-6)
 
 

@@ -6,6 +6,10 @@ missed one stays, cubes never overlap), the displacement limit, labels and their
 the domain as the HER Student sees it.
 """
 
+import json
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -120,6 +124,61 @@ def test_the_domain_relabels_cube_positions_like_panda():
         assert g.threshold == layout.GOAL_RADIUS
     with pytest.raises(TypeError):
         make_domain("planar_push", start="home")   # no arm, so no start keyframes
+
+
+def test_spots_make_the_near_predicates_relabelable_goals():
+    """With ``spots`` the observation ends with both pushing spots, ``near_i`` is a goal (the
+    pusher against spot i) that agrees with the env's label on real states, and a relabelled
+    goal i moves spot i to the new goal's line while the other spot stays."""
+    d = make_domain("planar_push", spots=True)
+    assert d.env.observation_dim == P.OBS_DIM + 4 == d.env.observation_space().shape[0]
+    keys = jax.random.split(jax.random.PRNGKey(3), 512)
+    obs, states = jax.vmap(d.reset)(keys)
+    cubes, goals = np.asarray(states.cubes), np.asarray(states.goals)
+    np.testing.assert_array_equal(obs[:, :P.OBS_DIM], jax.vmap(P.make()[0].get_obs)(states))
+    np.testing.assert_allclose(obs[:, P.OBS_DIM:].reshape(-1, 2, 2),
+                               layout.pushing_spots(cubes, goals), atol=1e-7)
+    for i, name in enumerate(("near1", "near2")):
+        # pushers scattered around spot i, so that both truth values occur
+        g, spot = d.goals[name], obs[:, P.OBS_DIM + 2 * i:P.OBS_DIM + 2 * i + 2]
+        ee = spot + jax.random.uniform(jax.random.PRNGKey(i), (512, 2), minval=-0.08,
+                                       maxval=0.08)
+        moved = states.replace(ee=ee)
+        obs = jax.vmap(d.env.get_obs)(moved)
+        labels = np.asarray(jax.vmap(d.env.labels)(moved))
+        np.testing.assert_array_equal(g.achieved(obs), ee)
+        held = np.linalg.norm(g.achieved(obs) - obs[:, g.desired], axis=-1) < g.threshold
+        np.testing.assert_array_equal(held, labels[:, 2 + i])
+        assert 0.1 < held.mean() < 0.9
+        relabelled = g.substitute(obs, ee)
+        np.testing.assert_array_equal(relabelled[:, g.desired], ee)
+        np.testing.assert_array_equal(np.delete(relabelled, np.r_[g.desired], 1),
+                                      np.delete(obs, np.r_[g.desired], 1))
+    new_goal = jnp.asarray([0.65, -0.15], jnp.float32)
+    p1 = d.goals["p1"].substitute(obs, jnp.broadcast_to(new_goal, (512, 2)))
+    np.testing.assert_array_equal(p1[:, d.goals["p1"].desired], np.broadcast_to(new_goal, (512, 2)))
+    np.testing.assert_allclose(p1[:, P.OBS_DIM:P.OBS_DIM + 2],
+                               layout.pushing_spots(cubes[:, 0], np.broadcast_to(new_goal, (512, 2))),
+                               atol=1e-7)
+    np.testing.assert_array_equal(p1[:, P.OBS_DIM + 2:], obs[:, P.OBS_DIM + 2:])
+    assert "near1" not in make_domain("planar_push").goals   # without spots: not a goal
+
+
+def test_a_run_with_spots_relabels_every_edge_of_the_helper_spec(tmp_path):
+    """End to end from the command line: LSTS with the HER Student on the helper spec, with
+    the spots in the observation HER relabels all four edges (near too), and the summary says
+    so; the Student sees the longer vector (a tiny run: it only has to run and report)."""
+    args = ["--domain", "planar_push", "--domain-options", "spots=true", "--method", "lsts",
+            "--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
+            "--trials", "1", "--budget", "2e3", "--num-envs", "2", "--her-hidden", "16",
+            "--her-batches", "2", "--eval-episodes", "2", "--progress", "false",
+            "--checkpoint-every", "0", "--out", str(tmp_path)]
+    r = subprocess.run([sys.executable, "-m", "lsts_jax.run", *args], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    settings = json.loads((tmp_path / "summary.json").read_text())["settings"]
+    assert settings["domain_options"] == {"spots": True} and settings["student"] == "her"
+    assert settings["relabelled"] == ["0->1", "1->2", "2->3", "3->4"]
 
 
 def test_the_touch_layout_puts_cube_1_in_front_of_the_pusher():

@@ -112,10 +112,10 @@ class PandaPush(PushEnvironment):
     """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
     keyframe every reset puts the arm in; ``gripper`` one of :data:`.layout.GRIPPERS`."""
 
-    num_actions, obs_dim, params_class = 4, OBS_DIM, PandaParams
+    num_actions, obs_dim, params_class, space_dims = 4, OBS_DIM, PandaParams, 3
 
     def __init__(self, substeps: int = 8, max_steps: int = 100, gains: IKGains | None = None,
-                 start: str = "home", gripper: str = "action"):
+                 start: str = "home", gripper: str = "action", spots: bool = False):
         super().__init__()
         if start not in STARTS:
             raise ValueError(f"panda: start must be one of {', '.join(STARTS)}, got {start!r}")
@@ -124,7 +124,7 @@ class PandaPush(PushEnvironment):
                              f"got {gripper!r}")
         self.gripper = gripper
         self.substeps, self.max_steps, self.gains = substeps, max_steps, gains or IKGains()
-        self.start = start
+        self.start, self.spots = start, bool(spots)
         self.mj_model = load_model()
         self.layout = Layout.from_model(self.mj_model, start)
         self.clearance = CLEARANCE if STARTS[start] < CLEAR_BELOW else 0.0
@@ -132,7 +132,7 @@ class PandaPush(PushEnvironment):
         self.predicate_names = PREDICATES
 
     def _key(self):
-        return self.substeps, self.max_steps, self.gains, self.start, self.gripper
+        return self.substeps, self.max_steps, self.gains, self.start, self.gripper, self.spots
 
     @property
     def name(self) -> str:
@@ -201,13 +201,16 @@ class PandaPush(PushEnvironment):
         return state.qpos[self.layout.cube_qpos[:, :3]]
 
     def get_obs(self, state: PandaState, params: PandaParams | None = None, key=None):
-        """float32[25]: the vector laid out in :data:`OBS`."""
+        """float32[25]: the vector laid out in :data:`OBS` (then the pushing spots, float[6],
+        with ``spots``)."""
         lay = self.layout
         ee_vel = state.ee.jacp @ state.qvel[lay.arm_dof]
-        return jnp.concatenate([
+        cubes = self.cube_positions(state)
+        obs = jnp.concatenate([
             state.ee.pos, ee_vel, state.qpos[lay.finger_qpos].sum(keepdims=True),
-            self.cube_positions(state).ravel(), state.qvel[lay.cube_dof].ravel(),
+            cubes.ravel(), state.qvel[lay.cube_dof].ravel(),
             state.goals.ravel()]).astype(jnp.float32)
+        return self.with_spots(obs, cubes, state.goals)
 
     def label_values(self, state: PandaState, params: PandaParams | None = None) -> jax.Array:
         """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (metres; > 0 when

@@ -42,12 +42,32 @@ class PushEnvironment(environment.Environment):
     """What both push environments share apart from their bodies: equality by configuration
     (gymnax jits with ``self`` static, so equal environments share one compile), an action in
     Box(-1, 1) of ``num_actions``, an unbounded observation of ``obs_dim`` floats, and params
-    of ``params_class`` holding the time limit ``self.max_steps``. Subclasses set those three
-    class attributes and ``_key()`` (their configuration)."""
+    of ``params_class`` holding the time limit ``self.max_steps``, positions of ``space_dims``
+    coordinates. Subclasses set those four class attributes and ``_key()`` (their
+    configuration).
+
+    With ``spots`` on, the observation ends with both pushing spots (:func:`pushing_spots`,
+    ``2 x space_dims`` floats after the ``obs_dim`` of the class): the desired goals of ``near1`` and
+    ``near2`` written out, so that hindsight relabelling can replace them by an achieved end
+    effector position (lsts_jax/domains/panda.py, `push_goals`). Off, the vector is the
+    class's, as before the option existed."""
 
     num_actions: int
     obs_dim: int
     params_class: type
+    space_dims: int
+    spots: bool = False
+
+    def with_spots(self, obs: jax.Array, cubes: jax.Array, goals: jax.Array) -> jax.Array:
+        """`obs` (float32[obs_dim]) with both pushing spots appended where ``spots`` is on."""
+        if not self.spots:
+            return obs
+        return jnp.concatenate([obs, pushing_spots(cubes, goals).ravel().astype(obs.dtype)])
+
+    @property
+    def observation_dim(self) -> int:
+        """The length of this environment's observation vector (``spots`` included)."""
+        return self.obs_dim + (2 * self.space_dims if self.spots else 0)
 
     def _key(self):
         raise NotImplementedError
@@ -66,7 +86,7 @@ class PushEnvironment(environment.Environment):
         return spaces.Box(-1.0, 1.0, (self.num_actions,), jnp.float32)
 
     def observation_space(self, params=None) -> spaces.Box:
-        return spaces.Box(-jnp.inf, jnp.inf, (self.obs_dim,), jnp.float32)
+        return spaces.Box(-jnp.inf, jnp.inf, (self.observation_dim,), jnp.float32)
 
 
 def displacement(action: jax.Array) -> jax.Array:
@@ -75,16 +95,22 @@ def displacement(action: jax.Array) -> jax.Array:
     return MAX_DISPLACEMENT * action / jnp.maximum(1.0, jnp.linalg.norm(action))
 
 
-def push_label_values(cubes: jax.Array, goals: jax.Array, ee: jax.Array) -> jax.Array:
-    """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (metres, > 0 exactly when
-    the predicate holds) from the cubes' centres and goals [2, D] and the end effector [D]. The
-    pushing spot of cube i lies BEHIND its centre on the horizontal line from its goal through
-    it: where the fingers touch the cube's far side from the goal."""
+def pushing_spots(cubes: jax.Array, goals: jax.Array) -> jax.Array:
+    """float[..., D]: the pushing spot of each cube (centres and goals float[..., D], D = 2 or
+    3): BEHIND its centre on the horizontal line from its goal through it, at the centre's
+    height, where the fingers touch the cube's far side from the goal."""
     line = goals - cubes
     if line.shape[-1] == 3:
-        line = line.at[:, 2].set(0.0)
+        line = line.at[..., 2].set(0.0)
     direction = line / jnp.maximum(jnp.linalg.norm(line, axis=-1, keepdims=True), 1e-6)
-    spot = cubes - BEHIND * direction
+    return cubes - BEHIND * direction
+
+
+def push_label_values(cubes: jax.Array, goals: jax.Array, ee: jax.Array) -> jax.Array:
+    """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (metres, > 0 exactly when
+    the predicate holds) from the cubes' centres and goals [2, D] and the end effector [D];
+    ``near_i`` measures to cube i's pushing spot (:func:`pushing_spots`)."""
+    spot = pushing_spots(cubes, goals)
     reached = GOAL_RADIUS - jnp.linalg.norm(goals - cubes, axis=-1)
     near = NEAR_RADIUS - jnp.linalg.norm(ee - spot, axis=-1)
     return jnp.concatenate([reached, near]).astype(jnp.float32)

@@ -95,18 +95,18 @@ def resolve(ee, cubes):
 class PlanarPush(PushEnvironment):
     """The push-two-cubes task in the plane (module docstring)."""
 
-    num_actions, obs_dim, params_class = 2, OBS_DIM, PlanarParams
+    num_actions, obs_dim, params_class, space_dims = 2, OBS_DIM, PlanarParams, 2
 
-    def __init__(self, max_steps: int = 100, layout: str = "region"):
+    def __init__(self, max_steps: int = 100, layout: str = "region", spots: bool = False):
         super().__init__()
         if layout not in LAYOUTS:
             raise ValueError(f"planar_push: layout must be one of {', '.join(LAYOUTS)}, "
                              f"got {layout!r}")
-        self.max_steps, self.layout = max_steps, layout
+        self.max_steps, self.layout, self.spots = max_steps, layout, bool(spots)
         self.predicate_names = PREDICATES
 
     def _key(self):
-        return self.max_steps, self.layout
+        return self.max_steps, self.layout, self.spots
 
     @property
     def name(self) -> str:
@@ -144,9 +144,11 @@ class PlanarPush(PushEnvironment):
         return self.get_obs(state), state, jnp.float32(0.0), jnp.bool_(False), info
 
     def get_obs(self, state: PlanarState, params: PlanarParams | None = None, key=None):
-        """float32[16]: the vector laid out in :data:`OBS`."""
-        return jnp.concatenate([state.ee, state.ee_vel, state.cubes.ravel(),
-                                state.cube_vel.ravel(), state.goals.ravel()]).astype(jnp.float32)
+        """float32[16]: the vector laid out in :data:`OBS` (then the pushing spots, float[4],
+        with ``spots``)."""
+        obs = jnp.concatenate([state.ee, state.ee_vel, state.cubes.ravel(),
+                               state.cube_vel.ravel(), state.goals.ravel()]).astype(jnp.float32)
+        return self.with_spots(obs, state.cubes, state.goals)
 
     def label_values(self, state: PlanarState, params: PlanarParams | None = None) -> jax.Array:
         """float32[4]: radius minus distance for ``p1, p2, near1, near2`` (> 0 when the

@@ -29,35 +29,60 @@ def vector_features(obs):
     return obs[..., None, None, :], jnp.zeros(obs.shape[:-1] + (0,), obs.dtype)
 
 
-def cube_goals(achieved: slice, desired: slice, dim: int, radius: float) -> dict[str, GoalSpec]:
-    """``p1``, ``p2`` for hindsight relabelling: cube i's position (the i-th `dim` floats of the
-    observation's achieved-goal slice) against goal i (the matching floats of its desired-goal
-    slice), within `radius`."""
-    def goal(i: int) -> GoalSpec:
-        mine = slice(achieved.start + dim * i, achieved.start + dim * (i + 1))
-        return GoalSpec(lambda obs: obs[..., mine],
-                        slice(desired.start + dim * i, desired.start + dim * (i + 1)), radius)
-    return {f"p{i + 1}": goal(i) for i in range(2)}
+def push_goals(env, layout: dict) -> dict[str, GoalSpec]:
+    """The goal predicates of a push environment `env` (envs/panda/layout.PushEnvironment) whose
+    observation is laid out as `layout` (its ``OBS``), for hindsight relabelling: ``p_i``, cube
+    i's centre against goal i within GOAL_RADIUS; and where the observation holds the pushing
+    spots (``env.spots``), ``near_i``, the end effector against spot i within NEAR_RADIUS. Then
+    a relabelled goal i also moves spot i to where the new goal puts it (`GoalSpec.derive`),
+    or ``p_i``'s relabelled observations would show a spot on the line from a goal no longer
+    there. Without the spots the near predicates have no goal in the observation, and their
+    edges learn from real transitions only (student/her.py)."""
+    from ..envs.panda.layout import GOAL_RADIUS, NEAR_RADIUS, pushing_spots
+
+    d = env.space_dims
+    cubes, goals = layout["object_pos"].start, layout["goal"].start
+    spots = env.obs_dim
+
+    def part(start: int, i: int) -> slice:
+        return slice(start + d * i, start + d * (i + 1))
+
+    def refresh(i: int):
+        def derive(obs):
+            spot = pushing_spots(obs[..., part(cubes, i)], obs[..., part(goals, i)])
+            return obs.at[..., part(spots, i)].set(spot)
+        return derive if env.spots else None
+
+    out = {}
+    for i in range(2):
+        cube = part(cubes, i)
+        out[f"p{i + 1}"] = GoalSpec(lambda obs, c=cube: obs[..., c], part(goals, i), GOAL_RADIUS,
+                                    refresh(i))
+        if env.spots:
+            ee = layout["ee_pos"]
+            out[f"near{i + 1}"] = GoalSpec(lambda obs: obs[..., ee], part(spots, i),
+                                           NEAR_RADIUS)
+    return out
 
 
 @register("panda", continuous=True)
 def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home",
-          gripper: str = "action") -> Domain:
+          gripper: str = "action", spots: bool = False) -> Domain:
     """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step; ``start``
     the arm's reset keyframe (``home``: the end effector 0.33 m above the table; ``low``:
     0.10 m, where untrained exploration moves a cube in a few allocations, from home in none;
     ``push``: 0.02 m, pushing height, the cubes drawn clear of the fingers: docs/PANDA.md);
     ``gripper`` ``action`` (the paper's binary gripper action) or ``closed`` (blocked closed, as
-    FetchPush and panda-gym's push: a scripted push with open fingers rarely moves a cube)."""
-    from ..envs.panda import PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
-    from ..envs.panda.core import ACHIEVED_GOAL, DESIRED_GOAL
-    from ..envs.panda.layout import GOAL_RADIUS
+    FetchPush and panda-gym's push: a scripted push with open fingers rarely moves a cube);
+    ``spots`` appends both pushing spots to the observation, so that HER relabels the
+    ``near`` edges too (`push_goals`)."""
+    from ..envs.panda import OBS, PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
 
-    env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start, gripper=gripper)
+    env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start, gripper=gripper,
+                    spots=spots)
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
-                  env.num_actions, vector_features, continuous=True,
-                  goals=cube_goals(ACHIEVED_GOAL, DESIRED_GOAL, 3, GOAL_RADIUS),
+                  env.num_actions, vector_features, continuous=True, goals=push_goals(env, OBS),
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
                          "cpu_warning": CPU_WARNING,
                          "substeps": substeps, "control_dt_s": env.control_dt,
-                         "start": start, "gripper": gripper})
+                         "start": start, "gripper": gripper, "spots": bool(spots)})

@@ -45,10 +45,12 @@ ones) relabels with its own next state.
 predicate is one goal predicate, i.e. an atom that the domain describes in ``Domain.goals``
 (`GoalSpec`: achieved(obs), the desired slice of obs, the threshold). Only then is the sub-task
 "make achieved equal desired", so that writing a later achieved goal into the desired slice
+(`GoalSpec.substitute`, which also refreshes what the observation derives from the goal)
 gives a transition of the same task with a known reward. A compound reach (``p1 & p2``,
-``p1 | near2``), a predicate with no goal in the observation (``near1``: the end effector at a
-spot derived from the cube), and whole-task views (MachineView: the policy's task is the whole
-formula) have no such substitution; those policies learn from their real transitions. The
+``p1 | near2``), a predicate with no goal in the observation (Panda's ``near1``, the end
+effector at a spot derived from the cube, unless the ``spots`` option writes the spots out),
+and whole-task views (MachineView: the policy's task is the whole formula) have no such
+substitution; those policies learn from their real transitions. The
 relabelled success keeps the real step's other facts: constraints and siblings' predicates are
 evaluated on the real state, so a step that failed that way stays a failure.
 
@@ -531,8 +533,8 @@ class HERStudent(Student):
         for g, spec in enumerate(self.goal_specs):
             goal = spec.achieved(future_next_obs)
             mine = goal_id == g
-            new_obs = jnp.where(mine, obs.at[..., spec.desired].set(goal), new_obs)
-            new_next = jnp.where(mine, next_obs.at[..., spec.desired].set(goal), new_next)
+            new_obs = jnp.where(mine, spec.substitute(obs, goal), new_obs)
+            new_next = jnp.where(mine, spec.substitute(next_obs, goal), new_next)
             dist = jnp.linalg.norm(spec.achieved(next_obs) - goal, axis=-1)
             hit = jnp.where(mine, dist < spec.threshold, hit)
         return new_obs, new_next, hit
