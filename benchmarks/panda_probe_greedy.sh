@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# A Panda probe (docs/PANDA.md, "With the gripper blocked, HER learns to push on the arm" and
-# "With 8 greedy envs, `p1` converges on the arm"): session 38's helper-spec probe from the push start with the gripper blocked and the
-# targets updated every 40 gradient steps, which learnt `p1` to a training success of 0.7 but
-# never converged it, now with 8 of its 64 envs acting without exploration noise and alone
-# filling the convergence window (--her-greedy-envs 8). Alone on the GPU (two probes side by
-# side ran at about a third of the speed each). LSTS, 2 trials, budget 3e6. Session 40 ran
-# it: `p1` converged in both trials, `near2` was then the slow edge.
+# A Panda probe (docs/PANDA.md, "With the gripper blocked, HER learns to push on the arm"
+# and "With 8 greedy envs, `p1` converges on the arm"): session 38's helper-spec probe from
+# the push start with the gripper blocked and the targets updated every 40 gradient steps,
+# which learnt `p1` to a training success of 0.7 but never converged it, now with 8 of its 64
+# envs acting without exploration noise and alone filling the convergence window
+# (--her-greedy-envs 8). Alone on the GPU (two probes side by side ran at about a third of
+# the speed each). LSTS, 2 trials, budget 3e6. Session 40 ran it: `p1` converged in both
+# trials, `near2` was then the slow edge.
 #
 #   bash benchmarks/gpu_run.sh "bash benchmarks/panda_probe_greedy.sh 540"
 #   bash benchmarks/gpu_run.sh "bash benchmarks/panda_probe_greedy.sh 540 spots"

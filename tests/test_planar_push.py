@@ -154,12 +154,11 @@ def test_spots_make_the_near_predicates_relabelable_goals():
         np.testing.assert_array_equal(relabelled[:, g.desired], ee)
         np.testing.assert_array_equal(np.delete(relabelled, np.r_[g.desired], 1),
                                       np.delete(obs, np.r_[g.desired], 1))
-    new_goal = jnp.asarray([0.65, -0.15], jnp.float32)
-    p1 = d.goals["p1"].substitute(obs, jnp.broadcast_to(new_goal, (512, 2)))
-    np.testing.assert_array_equal(p1[:, d.goals["p1"].desired], np.broadcast_to(new_goal, (512, 2)))
+    new_goal = jnp.broadcast_to(jnp.asarray([0.65, -0.15], jnp.float32), (512, 2))
+    p1 = d.goals["p1"].substitute(obs, new_goal)
+    np.testing.assert_array_equal(p1[:, d.goals["p1"].desired], new_goal)
     np.testing.assert_allclose(p1[:, P.OBS_DIM:P.OBS_DIM + 2],
-                               layout.pushing_spots(cubes[:, 0], np.broadcast_to(new_goal, (512, 2))),
-                               atol=1e-7)
+                               layout.pushing_spots(cubes[:, 0], new_goal), atol=1e-7)
     np.testing.assert_array_equal(p1[:, P.OBS_DIM + 2:], obs[:, P.OBS_DIM + 2:])
     assert "near1" not in make_domain("planar_push").goals   # without spots: not a goal
 

@@ -47,9 +47,9 @@ class PushEnvironment(environment.Environment):
     configuration).
 
     With ``spots`` on, the observation ends with both pushing spots (:func:`pushing_spots`,
-    ``2 x space_dims`` floats after the ``obs_dim`` of the class): the desired goals of ``near1`` and
-    ``near2`` written out, so that hindsight relabelling can replace them by an achieved end
-    effector position (lsts_jax/domains/panda.py, `push_goals`). Off, the vector is the
+    ``2 x space_dims`` floats after the class's ``obs_dim``): the desired goals of ``near1``
+    and ``near2`` written out, so that hindsight relabelling can replace them by an achieved
+    end-effector position (lsts_jax/domains/panda.py, `push_goals`). Off, the vector is the
     class's, as before the option existed."""
 
     num_actions: int
