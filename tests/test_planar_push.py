@@ -161,6 +161,8 @@ def test_spots_make_the_near_predicates_relabelable_goals():
                                layout.pushing_spots(cubes[:, 0], new_goal), atol=1e-7)
     np.testing.assert_array_equal(p1[:, P.OBS_DIM + 2:], obs[:, P.OBS_DIM + 2:])
     assert "near1" not in make_domain("planar_push").goals   # without spots: not a goal
+    with pytest.raises(ValueError, match="spots must be true or false"):
+        make_domain("planar_push", spots="maybe")
 
 
 def test_a_run_with_spots_relabels_every_edge_of_the_helper_spec(tmp_path):

@@ -110,7 +110,8 @@ class PandaParams:
 
 class PandaPush(PushEnvironment):
     """The push-two-cubes task; ``substeps`` physics steps per control step; ``start`` the
-    keyframe every reset puts the arm in; ``gripper`` one of :data:`.layout.GRIPPERS`."""
+    keyframe every reset puts the arm in; ``gripper`` one of :data:`.layout.GRIPPERS`;
+    ``spots`` the pushing spots appended to the observation (`PushEnvironment`)."""
 
     num_actions, obs_dim, params_class, space_dims = 4, OBS_DIM, PandaParams, 3
 
@@ -124,7 +125,8 @@ class PandaPush(PushEnvironment):
                              f"got {gripper!r}")
         self.gripper = gripper
         self.substeps, self.max_steps, self.gains = substeps, max_steps, gains or IKGains()
-        self.start, self.spots = start, bool(spots)
+        self.start = start
+        self._set_spots(spots, "panda")
         self.mj_model = load_model()
         self.layout = Layout.from_model(self.mj_model, start)
         self.clearance = CLEARANCE if STARTS[start] < CLEAR_BELOW else 0.0

@@ -58,6 +58,13 @@ class PushEnvironment(environment.Environment):
     space_dims: int
     spots: bool = False
 
+    def _set_spots(self, spots, who: str):
+        """Set ``spots`` from a constructor argument, refusing anything but a boolean (a
+        --domain-options value such as ``spots=maybe`` would otherwise read as true)."""
+        if not isinstance(spots, (bool, np.bool_)):
+            raise ValueError(f"{who}: spots must be true or false, got {spots!r}")
+        self.spots = bool(spots)
+
     def with_spots(self, obs: jax.Array, cubes: jax.Array, goals: jax.Array) -> jax.Array:
         """`obs` (float32[obs_dim]) with both pushing spots appended where ``spots`` is on."""
         if not self.spots:

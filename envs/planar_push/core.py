@@ -102,7 +102,8 @@ class PlanarPush(PushEnvironment):
         if layout not in LAYOUTS:
             raise ValueError(f"planar_push: layout must be one of {', '.join(LAYOUTS)}, "
                              f"got {layout!r}")
-        self.max_steps, self.layout, self.spots = max_steps, layout, bool(spots)
+        self.max_steps, self.layout = max_steps, layout
+        self._set_spots(spots, "planar_push")
         self.predicate_names = PREDICATES
 
     def _key(self):
