@@ -168,7 +168,7 @@ def test_spots_make_the_near_predicates_relabelable_goals():
 def test_a_run_with_spots_relabels_every_edge_of_the_helper_spec(tmp_path):
     """End to end from the command line: LSTS with the HER Student on the helper spec, with
     the spots in the observation HER relabels all four edges (near too), and the summary says
-    so; the Student sees the longer vector (a tiny run: it only has to run and report)."""
+    so (a tiny run: it only has to run and report)."""
     args = ["--domain", "planar_push", "--domain-options", "spots=true", "--method", "lsts",
             "--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
             "--trials", "1", "--budget", "2e3", "--num-envs", "2", "--her-hidden", "16",

@@ -41,7 +41,7 @@ def push_goals(env, layout: dict) -> dict[str, GoalSpec]:
     from ..envs.panda.layout import GOAL_RADIUS, NEAR_RADIUS, pushing_spots
 
     d = env.space_dims
-    cubes, goals = layout["object_pos"].start, layout["goal"].start
+    cubes, goals, ee = layout["object_pos"].start, layout["goal"].start, layout["ee_pos"]
     spots = env.obs_dim
 
     def part(start: int, i: int) -> slice:
@@ -59,7 +59,6 @@ def push_goals(env, layout: dict) -> dict[str, GoalSpec]:
         out[f"p{i + 1}"] = GoalSpec(lambda obs, c=cube: obs[..., c], part(goals, i), GOAL_RADIUS,
                                     refresh(i))
         if env.spots:
-            ee = layout["ee_pos"]
             out[f"near{i + 1}"] = GoalSpec(lambda obs: obs[..., ee], part(spots, i),
                                            NEAR_RADIUS)
     return out
@@ -85,4 +84,4 @@ def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "h
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
                          "cpu_warning": CPU_WARNING,
                          "substeps": substeps, "control_dt_s": env.control_dt,
-                         "start": start, "gripper": gripper, "spots": bool(spots)})
+                         "start": start, "gripper": gripper, "spots": env.spots})

@@ -22,4 +22,4 @@ def planar_push(allocated: int = STEPS_PER_SUBTASK, layout: str = "region",
                   PANDA_SPEC, env.num_actions, vector_features, continuous=True,
                   goals=push_goals(env, P.OBS),
                   notes={"allocated": allocated, "action": "continuous Box(2) in [-1, 1]",
-                         "control_dt_s": P.CONTROL_DT, "layout": layout, "spots": bool(spots)})
+                         "control_dt_s": P.CONTROL_DT, "layout": layout, "spots": env.spots})
