@@ -10,7 +10,8 @@
 # under `timeout` with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps
 # what came before, and a call the device itself cuts off returns the last minute's archives.
 # Checkpoints of table rows still running go to $OUT/checkpoints.tgz.partNN, pieces of 15 MB (the
-# device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger); put
+# device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger), smallest
+# first up to CHECKPOINT_MB (benchmarks/gpu_collect.sh); put
 # every returned file in .resume/ (ignored; name it in carry) and the next call's `--reuse` picks
 # the rows up there.
 #
@@ -56,29 +57,8 @@ fi
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
 
-# Gathers into $out every new result file and what --reuse needs to resume a row cut off
-# mid-run (a later call carries it in .resume/). Each archive is written under a temporary name
-# and renamed, so a call killed at its limit (whose $OUT still comes back) returns the last
-# whole archive, never a half-written one. A run's checkpoints stay out of results.tgz, also
-# those of a run written under benchmarks/results/ (`lsts_jax.run --out benchmarks/results/..`):
-# two Panda probes' replay buffers made it larger than the 16 MiB a returned file may be, and
-# the call lost its results (session 22).
-collect() {
-    (cd /tmp/b && find benchmarks/results runs -newer .start -type f \
-        \( -path 'benchmarks/results/*' -o -name table_row.json \) \
-        -not -path '*/checkpoints/*' 2>/dev/null \
-        | tar -czf "$out/.results.tgz" -T -) && mv "$out/.results.tgz" "$out/results.tgz"
-    if [ "$(wc -c < "$out/results.tgz")" -gt 16000000 ]; then
-        echo "=== results.tgz is over 16 MB: the device will not return it" >&2
-    fi
-    rm -rf "$out/.parts" && mkdir "$out/.parts"
-    (cd /tmp/b && find runs -path '*/checkpoints/last.pkl' 2>/dev/null \
-        | sed 's#/checkpoints/last.pkl$##' | while read -r d; do
-            echo "$d/checkpoints/last.pkl"; echo "$d/config.json"; done \
-        | tar -czf - -T - | split -b 15M -d - "$out/.parts/checkpoints.tgz.part") \
-        && rm -f "$out"/checkpoints.tgz.part* && mv "$out"/.parts/* "$out"/
-    rm -rf "$out/.parts"
-}
+# collect [final]: the returned archives (benchmarks/gpu_collect.sh)
+. "$(dirname "$0")/gpu_collect.sh"
 
 # collect every minute until TERM. bash runs the trap only once a command under way has ended,
 # so a stop never leaves a collect half-done beside the final one; `wait` on the sleep lets
@@ -99,12 +79,7 @@ for cmd in "$@"; do
     (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
     kill "$collector" 2>/dev/null; wait "$collector" 2>/dev/null
     echo "=== took $(( $(date +%s) - start )) s (status $status)"
-    collect
-    mb=$(cat "$out"/checkpoints.tgz.part* 2>/dev/null | wc -c | awk '{print int($1 / 1e6)}')
-    if [ "$mb" -gt 60 ]; then
-        echo "=== checkpoints are $mb MB: more than a call returns (64 MiB in all);" \
-             "run fewer rows per call or they cannot resume"
-    fi
+    collect final
 done
 # how large the compilation cache grew: whether carrying it to a later session's cold first
 # call (minutes of compiles for eight rows in session 37) would fit the 64 MiB a call carries

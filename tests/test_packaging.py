@@ -81,3 +81,43 @@ def test_gpu_run_refuses_a_missing_or_stale_package_wheel(tmp_path):
         check=True).stdout)
     r = gpu_run()
     assert "gpu_run.sh:" not in r.stderr and "ran" not in r.stdout
+
+
+def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
+    """What a GPU call returns (benchmarks/gpu_collect.sh): every new result file and a run's
+    summary and metrics, never its checkpoint, in results.tgz; the checkpoints, smallest first,
+    as many whole ones as fit CHECKPOINT_MB, and the last collect names each row left out."""
+    import io
+    import tarfile
+
+    work, out = tmp_path / "b", tmp_path / "out"
+    (work / "benchmarks" / "results").mkdir(parents=True)
+    out.mkdir()
+    (work / ".start").touch()
+    for name, size in (("big", 1_800_000), ("small", 400_000), ("mid", 1_200_000)):
+        run = work / "runs" / "table" / name
+        (run / "checkpoints").mkdir(parents=True)
+        (run / "checkpoints" / "last.pkl").write_bytes(bytes(size))
+        for f in ("config.json", "summary.json", "metrics.jsonl"):
+            (run / f).write_text("{}\n")
+    (work / "runs" / "table" / "mid" / "plots").mkdir()
+    (work / "runs" / "table" / "mid" / "plots" / "curves.png").write_bytes(b"png")
+    (work / "benchmarks" / "results" / "row.json").write_text("{}\n")
+    script = ROOT / "benchmarks" / "gpu_collect.sh"
+    r = subprocess.run(["bash", "-c", f". {script}; collect final"],
+                       env={"PATH": "/usr/bin:/bin", "work": str(work), "out": str(out),
+                            "CHECKPOINT_MB": "2"}, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    with tarfile.open(out / "results.tgz") as t:
+        results = set(t.getnames())
+    assert "benchmarks/results/row.json" in results
+    assert {f"runs/table/{n}/{f}" for n in ("big", "small", "mid")
+            for f in ("config.json", "summary.json", "metrics.jsonl")} <= results
+    assert not any("checkpoints" in n or "plots" in n for n in results)
+    parts = sorted(out.glob("checkpoints.tgz.part*"))
+    with tarfile.open(fileobj=io.BytesIO(b"".join(p.read_bytes() for p in parts)),
+                      mode="r:gz") as t:
+        kept = set(t.getnames())
+    assert kept == {f"runs/table/{n}/{f}" for n in ("small", "mid")
+                    for f in ("checkpoints/last.pkl", "config.json")}
+    assert "runs/table/big: its 1 MB checkpoint" in r.stderr and "small" not in r.stderr
