@@ -225,6 +225,32 @@ def test_exploration_noise_spoils_most_scripted_pushes():
     assert clean["reached"] >= 7 and explored["reached"] <= 5, (clean, explored)
 
 
+
+def test_the_scripted_pusher_walks_the_helper_spec_when_told_which_cube(tmp_path):
+    """benchmarks/panda_chain_segments.py on its `--layouts 8` layouts: told to push cube 2
+    once `p1` holds (as the sub-tasks' policies would), the scripted pusher reaches every
+    segment of `near1 ; p1 ; near2 ; p2` in all 8 within 50 control steps each (measured: medians
+    6, 16, 6, 10 steps), so the arm's second push is no harder than its first for a good
+    policy; its own rule (cube 1 until well inside the goal radius) reaches `near2` in only 4,
+    pushing cube 1 on past its goal."""
+    import json
+
+    from benchmarks.panda_chain_segments import episode, main
+    from lsts_jax.envs.panda.cphysics import cube_positions, scripted_steps
+
+    rows, summary = main(["--layouts", "8", "--out", str(tmp_path / "segments.json")])
+    assert [(r["segment"], r["reached"], r["within_allocation"]) for r in rows] == [
+        (s, 8, 8) for s in ("near1", "p1", "near2", "p2")]
+    saved = json.loads((tmp_path / "segments.json").read_text())
+    assert saved["summary"] == summary and len(saved["episodes"]) == 8
+    env = PandaPush(start="push", gripper="closed")
+    key = jax.random.split(jax.random.key(0), 8)[5]
+    assert episode(env, key, 300)["lengths"]["p2"] is not None
+    own = [np.linalg.norm(cube_positions(env, d)[0] - g[0]) for d, g in
+           scripted_steps(env, key, 60)]
+    assert min(own) < 0.05 < own[-1]     # its own rule: cube 1 reached, then pushed past
+
+
 # -- the jitted MJX step ---------------------------------------------------------------------
 
 def test_one_jitted_step(env, reset, step):

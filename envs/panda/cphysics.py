@@ -70,19 +70,28 @@ def cube_positions(env: PandaPush, data: mujoco.MjData) -> np.ndarray:
     return data.qpos[env.layout.cube_qpos[:, :3]].copy()
 
 
-def scripted_push(env: PandaPush, key, steps: int = 100, perturb=None):
-    """The control step (1-based) at which the scripted pusher (:mod:`.scripted`) first brings
-    cube 1 within the goal radius of its goal in C physics from ``env.reset_env(key)``'s
-    layout, or None within `steps`. `perturb(t, action) -> action` (optional) changes the
-    pusher's action at step t before it is applied: another gripper command, or exploration
-    noise, to ask what a good policy achieves under either."""
+def scripted_steps(env: PandaPush, key, steps: int, perturb=None, cube=None):
+    """The scripted pusher (:mod:`.scripted`) in C physics from ``env.reset_env(key)``'s layout:
+    yields (data, goals) after each of `steps` control steps. `perturb(t, action) -> action`
+    (optional) changes the pusher's action at step t (0-based) before it is applied: another
+    gripper command, or exploration noise, to ask what a good policy achieves under either.
+    `cube(data, goals) -> 0 or 1` (optional) picks the cube each step pushes; without it, the
+    pusher's own rule."""
     _, state = _reset(env)(key)
     data, goals = data_at(env, np.asarray(state.qpos, np.float64)), np.asarray(state.goals)
     for t in range(steps):
-        action = np.array(_pusher()(observation(env, data, goals)))
+        target = -1 if cube is None else cube(data, goals)
+        action = np.array(_pusher()(observation(env, data, goals), target))
         if perturb is not None:
             action = np.asarray(perturb(t, action))
         step(env, data, action)
+        yield data, goals
+
+
+def scripted_push(env: PandaPush, key, steps: int = 100, perturb=None):
+    """The control step (1-based) at which the scripted pusher first brings cube 1 within the
+    goal radius of its goal (:func:`scripted_steps`), or None within `steps`."""
+    for t, (data, goals) in enumerate(scripted_steps(env, key, steps, perturb)):
         if np.linalg.norm(cube_positions(env, data)[0] - goals[0]) < GOAL_RADIUS:
             return t + 1
     return None
