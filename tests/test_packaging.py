@@ -121,3 +121,34 @@ def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
     assert kept == {f"runs/table/{n}/{f}" for n in ("small", "mid")
                     for f in ("checkpoints/last.pkl", "config.json")}
     assert "runs/table/big: its 1 MB checkpoint" in r.stderr and "small" not in r.stderr
+
+
+def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_path):
+    """benchmarks/bench_panda_spots.sh (the arm's table rows over several GPU calls): every row
+    gets the same options, so that rows of other calls and seeds gather into one table; seed
+    0 passes no --seed (the first LSTS row ran without), `reached` adds the reset mode; a bad
+    argument exits 2 with one sentence before anything runs."""
+    stand_in = tmp_path / "bin" / "python3"
+    stand_in.parent.mkdir()
+    stand_in.write_text('#!/bin/bash\necho "python3 $*"\n')
+    stand_in.chmod(0o755)
+
+    def script(*args):
+        return subprocess.run(["bash", str(ROOT / "benchmarks" / "bench_panda_spots.sh"), *args],
+                              cwd=tmp_path, capture_output=True, text=True,
+                              env={"PATH": f"{stand_in.parent}:/usr/bin:/bin"})
+
+    first = script("chain", "lsts")
+    assert first.returncode == 0
+    assert "--seed" not in first.stdout and "reset-mode" not in first.stdout
+    assert "--out runs/bench_panda_helper_spots_rows --spec" in first.stdout
+    later = script("reached", "dirl_c", "1", "3")
+    assert later.returncode == 0
+    for part in ("--methods dirl_c --trials 3 --budget 4e6 --edge-budget 2e6",
+                 "--out runs/bench_panda_helper_spots_reached_rows_seed1 --seed 1",
+                 "--reset-mode reached", "spots=true", "--her-greedy-envs 8"):
+        assert part in later.stdout, part
+    assert first.stdout.split("--spec")[1] == later.stdout.split("--spec")[1]
+    for bad in (("teleport", "lsts"), ("chain", "qrm"), ("chain", "lsts", "x")):
+        r = script(*bad)
+        assert r.returncode == 2 and r.stdout == "" and len(r.stderr.strip().splitlines()) == 1

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# bench_panda's rows on the arm with the settings every converged arm probe used (docs/PANDA.md,
+# "bench_panda's LSTS row with the spots"): the helper spec, the push start, the gripper blocked
+# closed, the pushing spots in the observation, 64 envs, 320 batches of 256, targets every 40
+# gradient steps, 8 greedy envs; budget 4e6 and DiRL's edge budget 2e6 for every row, so that
+# rows of several calls, seeds and sessions gather into one table or pool
+# (`python -m benchmarks.pool_rows`). One row per call chain, alone on the GPU:
+#
+#   bash benchmarks/gpu_run.sh "bash benchmarks/bench_panda_spots.sh chain lsts 1 3"
+#   bash benchmarks/gpu_run.sh "bash benchmarks/bench_panda_spots.sh reached lsts"
+#
+# $1: reset mode, chain (the paper's) or reached (DiRL's: an edge's episodes start from stored
+#     states that reached its source node, so `p2`'s do not first walk the three edges before
+#     it); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2).
+# The row runs under runs/bench_panda_helper_spots[_reached]_rows[_seedN]/<row>/, whence
+# gpu_run.sh returns its checkpoint, summary and metrics; the same command resumes it from
+# .resume/ (a warm machine: carry .whl/pkg and .resume only, its /tmp/site holds the rest; two
+# trials' checkpoint at 1.76e6 interactions was 54 MB). Console output goes to the .log beside
+# benchmarks/results/<that name>.
+set -u
+case "${1:-}" in
+    chain) mode=() name=bench_panda_helper_spots_rows ;;
+    reached) mode=(--reset-mode reached) name=bench_panda_helper_spots_reached_rows ;;
+    *) echo "bench_panda_spots.sh: the reset mode must be chain or reached, got '${1:-}'" >&2
+       exit 2 ;;
+esac
+case "${2:-}" in
+    lsts | dirl_c | lfs) ;;
+    *) echo "bench_panda_spots.sh: the row must be lsts, dirl_c or lfs, got '${2:-}'" >&2
+       exit 2 ;;
+esac
+seed=${3:-0} trials=${4:-2}
+if ! [[ "$seed" =~ ^[0-9]+$ && "$trials" =~ ^[1-9][0-9]*$ ]]; then
+    echo "bench_panda_spots.sh: the seed and trial count must be whole numbers," \
+         "got '$seed' and '$trials'" >&2
+    exit 2
+fi
+# seed 0 passes no --seed, as session 41's first LSTS row ran (a table compares run options)
+seeding=()
+[ "$seed" = 0 ] || { name=${name}_seed$seed; seeding=(--seed "$seed"); }
+mkdir -p benchmarks/results
+python3 -m benchmarks.bench_panda --methods "$2" --trials "$trials" --budget 4e6 \
+    --edge-budget 2e6 --reuse --rows-only --out "runs/$name" "${seeding[@]}" "${mode[@]}" \
+    --spec 'achieve near1 ; achieve p1 ; achieve near2 ; achieve p2' \
+    --domain-options start=push,gripper=closed,spots=true --num-envs 64 --her-batches 320 \
+    --her-batch-size 256 --her-target-every 40 --her-greedy-envs 8 --eval-episodes 64 \
+    2>&1 | tee -a "benchmarks/results/$name.log"
+exit "${PIPESTATUS[0]}"
