@@ -24,8 +24,8 @@
 # without and found `near2` the slow edge: docs/PANDA.md), under the name ..._greedy8_spots.
 set -u
 name=panda_probe_push_near_spec_closed_t40_greedy8 options=start=push,gripper=closed
-case "${2:-}" in
-    "") ;;
+case "${2:-}" in   # spots named either way: Panda's default is on since session 41
+    "") options=$options,spots=false ;;
     spots) name=${name}_spots options=$options,spots=true ;;
     *) echo "panda_probe_greedy.sh: the variant must be empty or spots, got '$2'" >&2; exit 2 ;;
 esac

@@ -18,7 +18,7 @@ probe() {  # name, then HER options
     local out=benchmarks/results/$1
     shift
     timeout "$limit" python3 -m lsts_jax.run --domain panda \
-        --domain-options start=push,gripper=closed \
+        --domain-options start=push,gripper=closed,spots=false \
         --spec 'achieve near1 ; achieve p1 ; achieve near2 ; achieve p2' --method lsts \
         --trials 2 --budget 1.5e6 --num-envs 64 --progress true --eval-episodes 64 \
         --out "$out" "$@" > "$out.log" 2>&1

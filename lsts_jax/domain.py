@@ -114,6 +114,16 @@ def domain_parameters(name: str) -> list[str]:
     return list(inspect.signature(_REGISTRY[name]).parameters)
 
 
+def domain_settings(name: str, options: dict) -> dict:
+    """Every option of domain `name`'s factory with the value a run given `options` gets (the
+    given ones over the factory's defaults): what a result file records, so that it says what
+    ran after a default changes (Panda's did in session 41)."""
+    domain_names()
+    bound = inspect.signature(_REGISTRY[name]).bind_partial(**options)
+    bound.apply_defaults()
+    return dict(bound.arguments)
+
+
 def domain_names() -> list[str]:
     from . import domains  # noqa: F401
     return sorted(_REGISTRY)

@@ -25,7 +25,7 @@ import numpy as np
 
 from . import checkpoints, runio
 from .config import RunConfig
-from .domain import make_domain
+from .domain import domain_settings, make_domain
 from .episodes import GraphView, Plan
 from .methods import METHODS
 from .sharding import place, trial_sharding
@@ -338,6 +338,9 @@ class Run:
         fs = np.array([t["final_success"] for t in trials])
         summary = {"domain": cfg.domain, "method": cfg.method,
                    "settings": {"domain_options": cfg.domain_kwargs(),
+                                # with the factory's defaults: what ran, whatever they become
+                                "domain_settings": domain_settings(cfg.domain,
+                                                                   cfg.domain_kwargs()),
                                 "reset_mode": cfg.reset_mode,
                                 "allocated": getattr(self.view, "allocated", None),
                                 "horizon": getattr(self.view, "horizon", None),

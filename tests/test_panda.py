@@ -379,9 +379,18 @@ def test_registry_imports_without_mujoco():
 
 
 def test_panda_domain(env):
-    from lsts_jax.domain import make_domain
+    """The domain's defaults are the settings the arm learns under (the push start, the
+    gripper blocked closed, the pushing spots); the paper's arm is three options away."""
+    from lsts_jax.domain import domain_settings, make_domain
 
-    domain = make_domain("panda")
+    assert domain_settings("panda", {"spots": False}) == {
+        "substeps": 8, "allocated": 50, "start": "push", "gripper": "closed", "spots": False}
+    default = make_domain("panda")
+    assert default.env == PandaPush(start="push", gripper="closed", spots=True)
+    assert (default.notes["start"], default.notes["gripper"], default.notes["spots"]) == (
+        "push", "closed", True)
+    assert set(default.goals) == {"p1", "p2", "near1", "near2"}
+    domain = make_domain("panda", start="home", gripper="action", spots=False)
     assert domain.env == env and domain.spec == "achieve p1 ; achieve p2"
     assert domain.predicates == ("p1", "p2", "near1", "near2") and domain.num_actions == 4
     assert domain.notes["allocated"] == 50 and domain.params.max_steps_in_episode == 100
@@ -389,8 +398,9 @@ def test_panda_domain(env):
     assert grid.shape == (1, 1, OBS_DIM) and extra.shape == (0,)
     np.testing.assert_array_equal(grid.reshape(-1), jnp.arange(OBS_DIM))
     assert domain.continuous and set(domain.goals) == {"p1", "p2"}
-    blocked = make_domain("panda", start="push", gripper="closed")
+    blocked = make_domain("panda", start="push", gripper="closed", spots=False)
     assert blocked.env.gripper == "closed" and blocked.notes["gripper"] == "closed"
+    assert blocked.env.observation_dim == OBS_DIM
 
 
 def test_goal_specs_are_the_p_labels(env, reset):
@@ -398,7 +408,7 @@ def test_goal_specs_are_the_p_labels(env, reset):
     near2, agrees with the labels."""
     from lsts_jax.domain import make_domain
 
-    goals = make_domain("panda").goals
+    goals = make_domain("panda", start="home", gripper="action", spots=False).goals
     keys = jax.random.split(jax.random.key(7), 64)  # the batch of test_reset_layouts
     obs, state = jax.vmap(reset, (0, None))(keys, env.default_params)
     values = np.asarray(jax.vmap(env.label_values)(state))
@@ -408,7 +418,7 @@ def test_goal_specs_are_the_p_labels(env, reset):
         np.testing.assert_allclose(values[:, i], g.threshold - d, atol=1e-6)
     # with the spots in the observation (after the 25 floats, unchanged), near1 and near2
     # are goals too, the end effector against its spot: the same values
-    spotted = make_domain("panda", spots=True)
+    spotted = make_domain("panda", start="home", gripper="action", spots=True)
     assert spotted.env.observation_dim == OBS_DIM + 6 and spotted.notes["spots"]
     obs6 = jax.vmap(spotted.env.get_obs)(state)
     np.testing.assert_array_equal(obs6[:, :OBS_DIM], obs)

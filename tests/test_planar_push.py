@@ -179,6 +179,8 @@ def test_a_run_with_spots_relabels_every_edge_of_the_helper_spec(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     settings = json.loads((tmp_path / "summary.json").read_text())["settings"]
     assert settings["domain_options"] == {"spots": True} and settings["student"] == "her"
+    # every option with the value it ran with, the factory's defaults included
+    assert settings["domain_settings"] == {"allocated": 50, "layout": "region", "spots": True}
     assert settings["relabelled"] == ["0->1", "1->2", "2->3", "3->4"]
 
 

@@ -65,8 +65,8 @@ def push_goals(env, layout: dict) -> dict[str, GoalSpec]:
 
 
 @register("panda", continuous=True)
-def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "home",
-          gripper: str = "action", spots: bool = False) -> Domain:
+def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "push",
+          gripper: str = "closed", spots: bool = True) -> Domain:
     """The push-two-cubes task; ``substeps`` physics steps of 5 ms per control step; ``start``
     the arm's reset keyframe (``home``: the end effector 0.33 m above the table; ``low``:
     0.10 m, where untrained exploration moves a cube in a few allocations, from home in none;
@@ -74,7 +74,13 @@ def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "h
     ``gripper`` ``action`` (the paper's binary gripper action) or ``closed`` (blocked closed, as
     FetchPush and panda-gym's push: a scripted push with open fingers rarely moves a cube);
     ``spots`` appends both pushing spots to the observation, so that HER relabels the
-    ``near`` edges too (`push_goals`)."""
+    ``near`` edges too (`push_goals`).
+
+    The defaults are the settings under which every edge the arm has learnt so far did (since
+    session 41; docs/PANDA.md, "Panda's defaults"): from ``home`` with the binary gripper no
+    edge was learnt in 1e6 interactions, and the spots cut ``near2`` from 1.2e6 interactions
+    or more to 1.4e5. ``start=home,gripper=action,spots=false`` is the earlier default, the
+    paper's arm."""
     from ..envs.panda import OBS, PandaPush  # needs mujoco + mujoco-mjx (the `mjx` extra)
 
     env = PandaPush(substeps=substeps, max_steps=2 * allocated, start=start, gripper=gripper,
