@@ -4,7 +4,9 @@
 # closed, the pushing spots in the observation, 64 envs, 320 batches of 256, targets every 40
 # gradient steps, 8 greedy envs; budget 4e6 and DiRL's edge budget 2e6 for every row, so that
 # rows of several calls, seeds and sessions gather into one table or pool
-# (`python -m benchmarks.pool_rows`). One row per call chain, alone on the GPU:
+# (`python -m benchmarks.pool_rows`); on an H100 (`kind` nvidia-h100-x1), the first row's card,
+# since a table and a pool refuse rows of different devices. One row per call chain, alone on
+# the GPU:
 #
 #   bash benchmarks/gpu_run.sh "bash benchmarks/bench_panda_spots.sh chain lsts 1 3"
 #   bash benchmarks/gpu_run.sh "bash benchmarks/bench_panda_spots.sh reached lsts"
