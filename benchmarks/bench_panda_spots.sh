@@ -2,8 +2,8 @@
 # bench_panda's rows on the arm with the settings every converged arm probe used (docs/PANDA.md,
 # "bench_panda's LSTS row with the spots"): the helper spec, the push start, the gripper blocked
 # closed, the pushing spots in the observation, 64 envs, 320 batches of 256, targets every 40
-# gradient steps, 8 greedy envs; budget 4e6 and DiRL's edge budget 2e6 for every row, so that
-# rows of several calls, seeds and sessions gather into one table or pool
+# gradient steps, 8 greedy envs; a budget of 4e6 by default and DiRL's edge budget 2e6 for every
+# row, so that rows of several calls, seeds and sessions gather into one table or pool
 # (`python -m benchmarks.pool_rows`); on an H100 (`kind` nvidia-h100-x1), the first row's card,
 # since a table and a pool refuse rows of different devices. One row per call chain, alone on
 # the GPU:
@@ -13,7 +13,8 @@
 #
 # $1: reset mode, chain (the paper's) or reached (DiRL's: an edge's episodes start from stored
 #     states that reached its source node, so `p2`'s do not first walk the three edges before
-#     it); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2).
+#     it); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2);
+#     $5: the budget per trial (default 4e6; another adds _budget<it> to the name).
 # The row runs under runs/bench_panda_helper_spots[_reached]_rows[_seedN]/<row>/, whence
 # gpu_run.sh returns its checkpoint, summary and metrics; the same command resumes it from
 # .resume/ (a warm machine: carry .whl/pkg and .resume only, its /tmp/site holds the rest; two
@@ -31,17 +32,22 @@ case "${2:-}" in
     *) echo "bench_panda_spots.sh: the row must be lsts, dirl_c or lfs, got '${2:-}'" >&2
        exit 2 ;;
 esac
-seed=${3:-0} trials=${4:-2}
+seed=${3:-0} trials=${4:-2} budget=${5:-4e6}
 if ! [[ "$seed" =~ ^[0-9]+$ && "$trials" =~ ^[1-9][0-9]*$ ]]; then
     echo "bench_panda_spots.sh: the seed and trial count must be whole numbers," \
          "got '$seed' and '$trials'" >&2
     exit 2
 fi
+if ! [[ "$budget" =~ ^[1-9][0-9]*(\.[0-9]+)?(e[0-9]+)?$ ]]; then
+    echo "bench_panda_spots.sh: the budget must be a positive number like 6e6, got '$budget'" >&2
+    exit 2
+fi
+[ "$budget" = 4e6 ] || name=${name}_budget$budget
 # seed 0 passes no --seed, as session 41's first LSTS row ran (a table compares run options)
 seeding=()
 [ "$seed" = 0 ] || { name=${name}_seed$seed; seeding=(--seed "$seed"); }
 mkdir -p benchmarks/results
-python3 -m benchmarks.bench_panda --methods "$2" --trials "$trials" --budget 4e6 \
+python3 -m benchmarks.bench_panda --methods "$2" --trials "$trials" --budget "$budget" \
     --edge-budget 2e6 --reuse --rows-only --out "runs/$name" "${seeding[@]}" "${mode[@]}" \
     --spec 'achieve near1 ; achieve p1 ; achieve near2 ; achieve p2' \
     --domain-options start=push,gripper=closed,spots=true --num-envs 64 --her-batches 320 \

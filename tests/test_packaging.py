@@ -149,6 +149,10 @@ def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_pat
                  "--reset-mode reached", "spots=true", "--her-greedy-envs 8"):
         assert part in later.stdout, part
     assert first.stdout.split("--spec")[1] == later.stdout.split("--spec")[1]
-    for bad in (("teleport", "lsts"), ("chain", "qrm"), ("chain", "lsts", "x")):
+    longer = script("chain", "lsts", "0", "2", "6e6")
+    assert "--budget 6e6" in longer.stdout
+    assert "--out runs/bench_panda_helper_spots_rows_budget6e6 " in longer.stdout
+    for bad in (("teleport", "lsts"), ("chain", "qrm"), ("chain", "lsts", "x"),
+                ("chain", "lsts", "0", "2", "lots")):
         r = script(*bad)
         assert r.returncode == 2 and r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
