@@ -22,17 +22,17 @@ PUSH_STEP = 0.01      # metres per control step while pushing: faster pushes str
                       # cube hard enough to send it sliding past its goal (tried: 2 and 5 cm)
 
 
-def scripted_action(obs: jnp.ndarray, cube=-1) -> jnp.ndarray:
+def scripted_action(obs: jnp.ndarray, target=-1) -> jnp.ndarray:
     """float[4] in [-1, 1]: displacement towards this step's waypoint, gripper closed. The
     waypoint: on the push line behind the cube and low, 1 cm further along the line; above the
     pushing spot, the spot; anywhere else, up to travel height, then over to above the spot.
-    `cube` (0 or 1) names the cube to push, as a sub-task's policy would; -1, its own rule:
+    `target` (0 or 1) names the cube to push, as a sub-task's policy would; -1, its own rule:
     cube 1 until it is well inside its goal radius, then cube 2."""
     ee = obs[OBS["ee_pos"]]
     cubes = obs[OBS["object_pos"]].reshape(2, 3)
     goals = obs[OBS["goal"]].reshape(2, 3)
-    first_done = jnp.where(cube < 0, jnp.linalg.norm(cubes[0] - goals[0]) < 0.6 * GOAL_RADIUS,
-                           cube == 1)
+    first_done = jnp.where(target < 0, jnp.linalg.norm(cubes[0] - goals[0]) < 0.6 * GOAL_RADIUS,
+                           target == 1)
     cube, goal = jnp.where(first_done, cubes[1], cubes[0]), jnp.where(first_done, goals[1], goals[0])
     line = (goal - cube).at[2].set(0.0)
     direction = line / jnp.maximum(jnp.linalg.norm(line), 1e-6)
