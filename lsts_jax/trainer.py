@@ -169,15 +169,47 @@ class Run:
 
     def save_checkpoint(self):
         self.checkpointed = time.perf_counter()
+        initial = self._initial_carry()
         state = {"step": self.step, "wall_s": self.elapsed(),
-                 "carry": jax.device_get(self.full_carry()),
+                 "carry": self._without_dead_training_state(self.full_carry(), initial),
                  "live": self.live,
                  "teachers": [t.state_dict() for t in self.teachers], "curves": self.curves,
                  "eval_curve": self.eval_curve,
                  "config": self.cfg.to_dict()}
         os.makedirs(os.path.dirname(self._ckpt_path()), exist_ok=True)
         runio.write_bytes(self._ckpt_path(), checkpoints.encode(
-            state, self._initial_carry(), self.student.checkpoint_reference))
+            state, initial, self.student.checkpoint_reference))
+
+    def _frozen_policies(self) -> np.ndarray:
+        """bool[trials, policies]: the policies no teacher trains again, all of a finished
+        trial's and, where each task has its own policy, its teacher's frozen tasks."""
+        mask = np.zeros((self.cfg.trials, self.student.num_policies), bool)
+        own = isinstance(self.view, GraphView) and not self.view.shared
+        for i, teacher in enumerate(self.teachers):
+            if teacher.done:
+                mask[i] = True
+            elif own:
+                mask[i, teacher.frozen()] = True
+        return mask
+
+    def _without_dead_training_state(self, carry, initial):
+        """`carry` (host) with the Student's training state of frozen policies (optimiser
+        moments, HER's target networks) as it began: nothing reads it again, and stored as its
+        initial value it costs a checkpoint nothing (a Panda edge's Adam moments and targets
+        are about 3 MB a trial, a search-and-rescue edge's moments 0.45 MB). A resumed run
+        goes on exactly as an uninterrupted one (tests/test_run.py)."""
+        mask = self._frozen_policies()
+
+        def reset(now, start):
+            now, start = np.asarray(now), np.asarray(start)
+            if now.shape[:2] != mask.shape:
+                raise ValueError(f"training state {now.shape} is not [trials, policies, ...]")
+            return np.where(mask.reshape(mask.shape + (1,) * (now.ndim - 2)), start, now)
+        if not mask.any():
+            return carry
+        return carry.replace(**{name: jax.tree.map(reset, getattr(carry, name),
+                                                   getattr(initial, name))
+                                for name in self.student.training_state})
 
     def _initial_carry(self):
         """The carry every trial started from (host arrays), rebuilt from the seeds: what a

@@ -215,6 +215,40 @@ def test_a_checkpoint_restores_the_replay_exactly_and_small(branching):
     assert len(data) < len(plain) - 0.8 * carry.replay.data["next_obs"].nbytes
 
 
+def test_a_frozen_policy_s_training_state_is_never_read(branching):
+    """What lets a checkpoint store a learnt edge's Adam moments and target networks as they
+    began (HERStudent.training_state, trainer.py): train `reached`, then only `reached2` from
+    where `reached` walks, once from the carry and once with `reached`'s training state put
+    back to its start; every other leaf, the networks included, comes out bit for bit equal."""
+    _, view, st, counted = branching
+    first = stack(route_plan(view, {0: {REACHED: 1.0}}, [True, False, False]))
+    second = stack(route_plan(view, {0: {REACHED: 1.0}, 1: {REACHED2: 1.0}},
+                              [False, False, True]))
+    initial = st.init_trials(jax.random.split(jax.random.PRNGKey(5), 1), first)
+    start = jax.device_get(initial)
+    carry = jax.tree.map(jnp.copy, initial)
+    for _ in range(2):
+        carry, _ = counted.fn(carry, first)
+    trained = jax.device_get(carry)
+    reset = trained.replace(**{name: jax.tree.map(
+        lambda now, begun: np.concatenate([begun[:, :1], now[:, 1:]], axis=1),
+        getattr(trained, name), getattr(start, name)) for name in st.training_state})
+    assert not all(np.array_equal(a, b) for a, b in
+                   zip(jax.tree.leaves(trained.opt_state), jax.tree.leaves(reset.opt_state)))
+    ends = []
+    for c in (trained, reset):
+        c = jax.tree.map(jnp.asarray, c)
+        for _ in range(2):
+            c, _ = counted.fn(c, second)
+        ends.append(jax.device_get(c))
+    for name in ("params", "norm", "replay", "slots", "key", "outcomes", "interactions"):
+        for x, y in zip(*(jax.tree.leaves(getattr(e, name)) for e in ends)):
+            assert np.array_equal(np.asarray(x), np.asarray(y)), name
+    for name in st.training_state:
+        for x, y in zip(*(jax.tree.leaves(getattr(e, name)) for e in ends)):
+            assert np.array_equal(np.asarray(x)[:, 1:], np.asarray(y)[:, 1:]), name
+
+
 def test_changing_the_learner_never_recompiles(branching):
     _, view, st, counted = branching
     plans = [everyone(view),

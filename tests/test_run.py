@@ -66,6 +66,36 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     assert got["trials"] == [dict(t) for t in want["trials"]]
 
 
+def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_run, tmp_path):
+    """A checkpoint stores a learnt edge's Adam moments as they began (nothing trains that
+    edge again: Teacher.frozen), and the run resumed from it still ends with the same
+    summary as one never interrupted."""
+    out, _ = lsts_run
+    cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
+                                   "--checkpoint-every", "0"])
+    r = Run(cfg)
+    (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict()}))
+    while not r._frozen_policies().any():
+        assert r.train(stop_after=1) is False
+    frozen = r._frozen_policies()
+    assert not frozen.all()                    # some edge of a trial still trains
+    r.save_checkpoint()
+    saved = r.read_checkpoint(str(tmp_path))["carry"].opt_state
+    start, now = r._initial_carry().opt_state, r.full_carry().opt_state
+    moved = False
+    for s_leaf, i_leaf, n_leaf in zip(*(jax.tree.leaves(t) for t in (saved, start, now))):
+        np.testing.assert_array_equal(s_leaf[frozen], i_leaf[frozen])
+        np.testing.assert_array_equal(s_leaf[~frozen], n_leaf[~frozen])
+        moved |= not np.array_equal(n_leaf[frozen], i_leaf[frozen])
+    assert moved                               # the learnt edge had trained: there was state
+    del r
+    res = cli("--resume", str(tmp_path))
+    assert res.returncode == 0, res.stderr[-2000:]
+    want = json.loads((out / "summary.json").read_text())
+    got = json.loads((tmp_path / "summary.json").read_text())
+    assert got["trials"] == [dict(t) for t in want["trials"]]
+
+
 def test_a_checkpoint_once_the_wall_time_has_passed(tmp_path):
     """--checkpoint-seconds S writes a checkpoint at the first teacher step S seconds after
     the last one (or the start), whatever --checkpoint-every says (0 here: never by steps)."""

@@ -351,6 +351,8 @@ def _time_limit(view) -> int:
 
 
 class HERStudent(Student):
+    training_state = ("opt_state", "target")    # the replay is one ring for every policy
+
     def __init__(self, domain, view, config: HERConfig, max_learners: int | None = None,
                  max_acting: int | None = None):
         """As `Student`: `max_learners` policies train at once at most, `max_acting` act at

@@ -134,6 +134,9 @@ class Stats:
 class Student:
     checkpoint_reference = None   # what checkpoints store leaves against, besides the run's
                                   # start (lsts_jax.checkpoints): nothing here
+    # carry fields (leaves [trials, policies, ...]) that only a policy's own training reads:
+    # a checkpoint stores a frozen policy's as they began (Teacher.frozen, trainer.py)
+    training_state = ("opt_state",)
 
     def __init__(self, domain, view, config: PPOConfig, max_learners: int | None = None,
                  max_acting: int | None = None):

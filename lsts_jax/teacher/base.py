@@ -78,6 +78,12 @@ class Teacher:
     def observe(self, result: ChunkResult) -> None:
         raise NotImplementedError
 
+    def frozen(self) -> list[int]:
+        """Tasks this teacher will never train again, though the trial goes on: their
+        learners' optimiser state is dead, and a checkpoint stores it as it began (trainer.py).
+        None unless a teacher knows better; a finished trial's tasks all are."""
+        return []
+
     def eval_plan(self) -> HostPlan:
         """The plan whose episodes from S0 measure final whole-task success."""
         raise NotImplementedError

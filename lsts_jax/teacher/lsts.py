@@ -97,6 +97,11 @@ class LSTSTeacher(RouteTeacher):
                 todo += [self.g.edges[x].dst for x in nxt]
         return hp
 
+    def frozen(self) -> list[int]:
+        """Learnt and discarded edges: no plan trains them again (`plan` marks only unlearned,
+        undiscarded edges trainable), also under LSTS^ct's continuing."""
+        return sorted(set(self.learned) | self.discarded)
+
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
         self._count(r)
