@@ -7,9 +7,10 @@ chunks evaluating it (frozen) and LSTS goes on to the next edge. Whether a later
 between their results comes from the learning or only from the random streams parting then is
 a question about the networks, and these are in the checkpoints: the tool rebuilds each run's
 carry (lsts_jax.checkpoints stores it against the initial carry, rebuilt from the run's
-config) and prints, per trial and policy, whether its networks, targets, optimiser state and
-observation normaliser are the same bits in both runs, and else which leaf differs first and
-how many optimiser steps each took.
+config) and prints, per trial and policy, whether its networks and observation normaliser
+are the same bits in both runs, and else which leaf differs first, and how many optimiser
+steps each took. (Optimiser moments and HER's targets are not compared: a checkpoint stores a
+frozen policy's as they began, and one run may have frozen a policy the other still trains.)
 
     python -m benchmarks.same_policies RUN_A RUN_B [--json FILE]
 
@@ -33,8 +34,9 @@ from lsts_jax.checkpoints import bits
 from lsts_jax.config import RunConfig
 from lsts_jax.trainer import Run
 
-# the carry fields that hold one entry per policy (leaves [trials, policies, ...])
-PER_POLICY = ("params", "target", "opt_state", "norm")
+# the carry fields that define a policy's actions, one entry per policy (leaves [trials,
+# policies, ...]); the optimiser state only for its step count
+PER_POLICY = ("params", "norm")
 
 
 def load(run_dir: str):
@@ -43,10 +45,10 @@ def load(run_dir: str):
     return run, run.read_checkpoint(run_dir)
 
 
-def policy_leaves(carry, trial: int, policy: int) -> dict:
-    """{leaf path: the trial's and policy's slice} over the carry's per-policy fields."""
+def policy_leaves(carry, trial: int, policy: int, fields=PER_POLICY) -> dict:
+    """{leaf path: the trial's and policy's slice} over the carry's per-policy `fields`."""
     out = {}
-    for field in PER_POLICY:
+    for field in fields:
         if hasattr(carry, field):
             for path, leaf in jax.tree_util.tree_leaves_with_path(getattr(carry, field)):
                 out[field + jax.tree_util.keystr(path)] = np.asarray(leaf)[trial, policy]
@@ -76,9 +78,11 @@ def compare(a, b) -> list[dict]:
                                  "other networks): nothing to compare")
             differs = [n for n in la if not np.array_equal(bits(la[n]), bits(lb[n]))]
             name = view.task_name(k) if view.num_policies == view.num_tasks else "shared"
+            steps = [steps_taken(policy_leaves(state["carry"], t, k, ("opt_state",)))
+                     for state in (state_a, state_b)]
             rows.append({"trial": t, "seed": seed, "policy": name, "identical": not differs,
                          "first_difference": differs[0] if differs else None,
-                         "steps": [steps_taken(la), steps_taken(lb)]})
+                         "steps": steps})
     return rows
 
 

@@ -204,6 +204,8 @@ class Run:
             now, start = np.asarray(now), np.asarray(start)
             if now.shape[:2] != mask.shape:
                 raise ValueError(f"training state {now.shape} is not [trials, policies, ...]")
+            if now.ndim == 2:     # a scalar per policy (Adam's step count): kept, it is small
+                return now        # and benchmarks/same_policies.py reports it
             return np.where(mask.reshape(mask.shape + (1,) * (now.ndim - 2)), start, now)
         if not mask.any():
             return carry

@@ -68,8 +68,8 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
 
 def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_run, tmp_path):
     """A checkpoint stores a learnt edge's Adam moments as they began (nothing trains that
-    edge again: Teacher.frozen), and the run resumed from it still ends with the same
-    summary as one never interrupted."""
+    edge again: Teacher.frozen; its step count stays), and the run resumed from it still ends
+    with the same summary as one never interrupted."""
     out, _ = lsts_run
     cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
                                    "--checkpoint-every", "0"])
@@ -84,6 +84,9 @@ def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_ru
     start, now = r._initial_carry().opt_state, r.full_carry().opt_state
     moved = False
     for s_leaf, i_leaf, n_leaf in zip(*(jax.tree.leaves(t) for t in (saved, start, now))):
+        if s_leaf.ndim == 2:                   # Adam's step counts: kept, small
+            np.testing.assert_array_equal(s_leaf, n_leaf)
+            continue
         np.testing.assert_array_equal(s_leaf[frozen], i_leaf[frozen])
         np.testing.assert_array_equal(s_leaf[~frozen], n_leaf[~frozen])
         moved |= not np.array_equal(n_leaf[frozen], i_leaf[frozen])
@@ -144,8 +147,17 @@ def test_compaction_parks_finished_trials(tmp_path):
     again = Run(cfg)
     again.load_checkpoint(str(tmp_path))
     assert again.live == [0]
-    for a, b in zip(jax.tree.leaves(full), jax.tree.leaves(again.full_carry())):
+    # the checkpoint holds every leaf but the training state of frozen policies (all of a
+    # finished trial's), which it stores as it began
+    frozen, start, back = r._frozen_policies(), r._initial_carry(), again.full_carry()
+    assert frozen[1:].all()
+    for a, b in zip(jax.tree.leaves(full.replace(opt_state=())),
+                    jax.tree.leaves(back.replace(opt_state=()))):
         np.testing.assert_array_equal(a, b)
+    for a, b, i in zip(*(jax.tree.leaves(c.opt_state) for c in (full, back, start))):
+        if a.ndim > 2:
+            np.testing.assert_array_equal(b[frozen], i[frozen])
+            np.testing.assert_array_equal(b[~frozen], a[~frozen])
     s = r.write_outputs()
     assert s["trials"][0]["converged"] and s["trials"][0]["final_success"] >= 0.9
     assert len(s["trials"]) == 3
