@@ -193,18 +193,22 @@ def test_same_seed_same_numbers(branching):
     assert not np.array_equal(a[0].return_sum, c[0].return_sum)
 
 
+def trained(st, counted, plans, seed, chunks):
+    """(the initial carry, the carry after `chunks` chunks of `plans`) of one trial, on the
+    host."""
+    initial = st.init_trials(jax.random.split(jax.random.PRNGKey(seed), 1), plans)
+    carry = jax.tree.map(jnp.copy, initial)
+    for _ in range(chunks):
+        carry, _ = counted.fn(carry, plans)
+    return jax.device_get(initial), jax.device_get(carry)
+
+
 def test_a_checkpoint_restores_the_replay_exactly_and_small(branching):
     """Three chunks wrap SMALL's ring of 100 rows; the carry comes back bit for bit from a
     checkpoint that stores next_obs against the next row's obs
     (`HERStudent.checkpoint_reference`), and that checkpoint is smaller than one without."""
     _, view, st, counted = branching
-    plans = stack(everyone(view))
-    initial = st.init_trials(jax.random.split(jax.random.PRNGKey(4), 1), plans)
-    initial_host = jax.device_get(initial)
-    carry = jax.tree.map(jnp.copy, initial)
-    for _ in range(3):
-        carry, _ = counted.fn(carry, plans)
-    carry = jax.device_get(carry)
+    initial_host, carry = trained(st, counted, stack(everyone(view)), seed=4, chunks=3)
     assert int(carry.replay.head[0]) > st.cfg.buffer_rows
     data = checkpoints.encode({"carry": carry}, initial_host, st.checkpoint_reference)
     back = checkpoints.decode(data, initial_host, st.checkpoint_reference)["carry"]
@@ -224,19 +228,14 @@ def test_a_frozen_policy_s_training_state_is_never_read(branching):
     first = stack(route_plan(view, {0: {REACHED: 1.0}}, [True, False, False]))
     second = stack(route_plan(view, {0: {REACHED: 1.0}, 1: {REACHED2: 1.0}},
                               [False, False, True]))
-    initial = st.init_trials(jax.random.split(jax.random.PRNGKey(5), 1), first)
-    start = jax.device_get(initial)
-    carry = jax.tree.map(jnp.copy, initial)
-    for _ in range(2):
-        carry, _ = counted.fn(carry, first)
-    trained = jax.device_get(carry)
-    reset = trained.replace(**{name: jax.tree.map(
+    start, after = trained(st, counted, first, seed=5, chunks=2)
+    reset = after.replace(**{name: jax.tree.map(
         lambda now, begun: np.concatenate([begun[:, :1], now[:, 1:]], axis=1),
-        getattr(trained, name), getattr(start, name)) for name in st.training_state})
+        getattr(after, name), getattr(start, name)) for name in st.training_state})
     assert not all(np.array_equal(a, b) for a, b in
-                   zip(jax.tree.leaves(trained.opt_state), jax.tree.leaves(reset.opt_state)))
+                   zip(jax.tree.leaves(after.opt_state), jax.tree.leaves(reset.opt_state)))
     ends = []
-    for c in (trained, reset):
+    for c in (after, reset):
         c = jax.tree.map(jnp.asarray, c)
         for _ in range(2):
             c, _ = counted.fn(c, second)

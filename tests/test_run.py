@@ -51,6 +51,15 @@ def test_lsts_run_directory(lsts_run):
     assert "interactions_mean" in r.stdout
 
 
+def assert_resumes_to(out, run_dir):
+    """`--resume run_dir` ends with the trials of the uninterrupted run in `out`."""
+    res = cli("--resume", str(run_dir))
+    assert res.returncode == 0, res.stderr[-2000:]
+    want = json.loads((out / "summary.json").read_text())
+    got = json.loads((run_dir / "summary.json").read_text())
+    assert got["trials"] == [dict(t) for t in want["trials"]]
+
+
 def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     out, _ = lsts_run
     cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
@@ -59,11 +68,7 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict()}))
     assert r.train(stop_after=7) is False      # "killed" after 7 teacher steps
     del r
-    res = cli("--resume", str(tmp_path))
-    assert res.returncode == 0, res.stderr[-2000:]
-    want = json.loads((out / "summary.json").read_text())
-    got = json.loads((tmp_path / "summary.json").read_text())
-    assert got["trials"] == [dict(t) for t in want["trials"]]
+    assert_resumes_to(out, tmp_path)
 
 
 def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_run, tmp_path):
@@ -92,11 +97,7 @@ def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_ru
         moved |= not np.array_equal(n_leaf[frozen], i_leaf[frozen])
     assert moved                               # the learnt edge had trained: there was state
     del r
-    res = cli("--resume", str(tmp_path))
-    assert res.returncode == 0, res.stderr[-2000:]
-    want = json.loads((out / "summary.json").read_text())
-    got = json.loads((tmp_path / "summary.json").read_text())
-    assert got["trials"] == [dict(t) for t in want["trials"]]
+    assert_resumes_to(out, tmp_path)
 
 
 def test_a_checkpoint_once_the_wall_time_has_passed(tmp_path):
