@@ -93,12 +93,8 @@ def main(argv=None):
     config = {"layouts": args.layouts, "steps": args.steps, "start": args.start,
               "allocated": args.allocated, "seed": args.seed, "gripper": "closed",
               "policy": "envs/panda/scripted.py, C MuJoCo physics"}
-    out = args.out or scripted_pusher.RESULTS / (
-        f"panda_chain_segments_{scripted_pusher.runio.device_tag()}.json")
-    scripted_pusher.runio.write_json(str(out), {
-        "benchmark": "panda_chain_segments", "created": scripted_pusher.runio.utc_now(),
-        "config": config, **scripted_pusher.runio.provenance(), "rows": rows,
-        "summary": summary, "episodes": episodes})
+    out = scripted_pusher.write("panda_chain_segments", config, rows, args.out,
+                                summary=summary, episodes=episodes)
     print(f"Scripted pusher from the {args.start} start, gripper=closed, {args.layouts} "
           f"layouts, {args.steps} control steps: the helper spec's segments")
     print(f"{'segment':>8} {'reached':>9} {'median length':>14} {'<= ' + str(args.allocated):>7}")

@@ -47,13 +47,20 @@ def push_row(env, keys, steps: int, perturbs) -> dict:
             "median_step": float(np.median(done)) if done else None, "steps": reached}
 
 
-def report(benchmark: str, title: str, config: dict, rows: list[dict], header: str,
-           labels: list[str], out: Path | None) -> Path:
-    """Writes rows with config and provenance to `out` (default
-    results/<benchmark>_<device>.json) and prints them under `title`, one per label."""
+def write(benchmark: str, config: dict, rows: list[dict], out: Path | None, **extra) -> Path:
+    """Writes rows (and `extra` entries) with config and provenance to `out` (default
+    results/<benchmark>_<device>.json); returns the path."""
     out = out or RESULTS / f"{benchmark}_{runio.device_tag()}.json"
     runio.write_json(str(out), {"benchmark": benchmark, "created": runio.utc_now(),
-                                "config": config, **runio.provenance(), "rows": rows})
+                                "config": config, **runio.provenance(), "rows": rows, **extra})
+    return out
+
+
+def report(benchmark: str, title: str, config: dict, rows: list[dict], header: str,
+           labels: list[str], out: Path | None) -> Path:
+    """Writes rows with config and provenance (`write`) and prints them under `title`, one
+    per label."""
+    out = write(benchmark, config, rows, out)
     width = max(len(header), *map(len, labels))
     print(title)
     print(f"{header:>{width}} {'reached':>9} {'median step':>12}")

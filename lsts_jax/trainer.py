@@ -370,11 +370,11 @@ class Run:
                               if k not in ("converged", "interactions", "path")}})
         inter = np.array([t["interactions"] for t in trials], float)
         fs = np.array([t["final_success"] for t in trials])
+        options = cfg.domain_kwargs()
         summary = {"domain": cfg.domain, "method": cfg.method,
-                   "settings": {"domain_options": cfg.domain_kwargs(),
+                   "settings": {"domain_options": options,
                                 # with the factory's defaults: what ran, whatever they become
-                                "domain_settings": domain_settings(cfg.domain,
-                                                                   cfg.domain_kwargs()),
+                                "domain_settings": domain_settings(cfg.domain, options),
                                 "reset_mode": cfg.reset_mode,
                                 "allocated": getattr(self.view, "allocated", None),
                                 "horizon": getattr(self.view, "horizon", None),
