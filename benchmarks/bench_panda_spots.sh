@@ -13,9 +13,9 @@
 #
 # $1: reset mode, chain (the paper's) or reached (DiRL's: an edge's episodes start from stored
 #     states that reached its source node, so `p2`'s do not first walk the three edges before
-#     it); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2);
+#     it; 1024 of them per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2);
 #     $5: the budget per trial (default 4e6; another adds _budget<it> to the name).
-# The row runs under runs/bench_panda_helper_spots[_reached]_rows[_seedN]/<row>/, whence
+# The row runs under runs/bench_panda_helper_spots[_reached_b1024]_rows[_seedN]/<row>/, whence
 # gpu_run.sh returns its checkpoint, summary and metrics; the same command resumes it from
 # .resume/ (a warm machine: carry .whl/pkg and .resume only, its /tmp/site holds the rest; two
 # trials' checkpoint at 1.76e6 interactions was 54 MB). Console output goes to the .log beside
@@ -23,7 +23,10 @@
 set -u
 case "${1:-}" in
     chain) mode=() name=bench_panda_helper_spots_rows ;;
-    reached) mode=(--reset-mode reached) name=bench_panda_helper_spots_reached_rows ;;
+    # the ring of 1024 states per node named, so that the rows differ in key and name from
+    # session 42's bench_panda_helper_spots_reached_rows, run with the ring of 64 it replaced
+    reached) mode=(--reset-mode reached --reached-buffer 1024)
+             name=bench_panda_helper_spots_reached_b1024_rows ;;
     *) echo "bench_panda_spots.sh: the reset mode must be chain or reached, got '${1:-}'" >&2
        exit 2 ;;
 esac

@@ -13,7 +13,8 @@
 # device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger), smallest
 # first up to CHECKPOINT_MB (benchmarks/gpu_collect.sh); put
 # every returned file in .resume/ (ignored; name it in carry) and the next call's `--reuse` picks
-# the rows up there.
+# the rows up there. On a machine kept warm between calls, runs/ stays from the call before
+# (benchmarks/gpu_workdir.sh), so rows whose checkpoints are too large to return go on there.
 #
 #   bash benchmarks/gpu_run.sh "python3 -m benchmarks.bench_student --gpu" \
 #                              "python3 -m benchmarks.bench_lsts"
@@ -48,12 +49,10 @@ export PYTHONPATH=/tmp/site PYTHONUNBUFFERED=1 JAX_COMPILATION_CACHE_DIR=/tmp/ja
 if [ "${GPU_DETERMINISTIC:-0}" = 1 ]; then
     export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_deterministic_ops=true"
 fi
-rm -rf /tmp/b && mkdir -p /tmp/b && cp -r benchmarks /tmp/b/ && touch /tmp/b/.start
-# an earlier call's archives carried back in .resume/: finished rows, checkpoints of cut-off ones
-for t in .resume/*.tgz; do [ -f "$t" ] && tar -xzf "$t" -C /tmp/b; done
-if ls .resume/checkpoints.tgz.part* >/dev/null 2>&1; then
-    cat .resume/checkpoints.tgz.part* | tar -xzf - -C /tmp/b
-fi
+# /tmp/b: benchmarks/, the runs/ of an earlier call on this warm machine, and .resume/'s
+# archives (finished rows, checkpoints of cut-off ones): benchmarks/gpu_workdir.sh
+. "$(dirname "$0")/gpu_workdir.sh"
+prepare_work || exit 1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"
 

@@ -14,7 +14,7 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
-from .episodes import EDGE_POLICIES, EDGE_REWARDS, RESET_MODES
+from .episodes import EDGE_POLICIES, EDGE_REWARDS, REACHED_BUFFER, RESET_MODES
 from .spec import ANY_ORDER_FORMS
 from .student.her import HERConfig
 from .student.ppo import PPOConfig
@@ -29,6 +29,9 @@ HELP = {"edge_reward": "sub-task reward of the graph methods: sparse (LSTS's, on
                        "in its input: the paper's) or per_edge (one policy per edge)",
         "recurrent": "GRU units after each torso of the PPO Student's networks, for partially "
                      "observable domains (0: feed-forward); minibatches then split the envs",
+        "reached_buffer": "reached mode: states stored per abstract node, the last that "
+                          "arrived there; a node's out-edges train from them once its "
+                          "in-edges are learnt, so too few overfit their layouts",
         "unroll": "loop bodies per iteration of the PPO Student's scans: on a GPU each loop "
                   "iteration costs a launch, so unrolling runs the same numbers faster (16: "
                   "1.26x at 10 trials x 16 envs on an H200, for 40 s more compile; "
@@ -56,6 +59,7 @@ class RunConfig:
     out: str = ""                     # run directory; empty: runs/<domain>-<method>-s<seed>
     # sub-task episodes
     reset_mode: str = "chain"         # chain (paper) | reached (DiRL) | teleport (authors' code)
+    reached_buffer: int = REACHED_BUFFER  # reached: stored states per node (episodes.py)
     allocated: int = 0                # steps per sub-task; 0: the domain's (100, the paper's;
                                       # Panda: 50 control steps)
     horizon: int = 0                  # whole-task horizon of single-task methods; 0: the
@@ -171,7 +175,8 @@ class RunConfig:
                 bad(name, getattr(self, name), f"choose one of {', '.join(options)}")
         for name in ("trials", "num_envs", "rollout_len", "chunk_updates", "epochs",
                      "minibatches", "window", "eval_episodes", "unroll",
-                     "eval_segments", "curve_episodes", "her_batches", "her_batch_size"):
+                     "eval_segments", "curve_episodes", "her_batches", "her_batch_size",
+                     "reached_buffer"):
             if getattr(self, name) < 1:
                 bad(name, getattr(self, name), "must be a positive integer")
         if self.her_target_every < 0 or (self.her_target_every

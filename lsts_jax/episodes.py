@@ -36,7 +36,12 @@ Resets put the episode at the plan's ``start_node`` by one of three modes:
 * ``chain`` (the paper): from s0 ~ S0 at q0, walking the plan's learned edges to the start node
   (those steps are *prefix* interactions, counted apart);
 * ``reached`` (DiRL): restore an environment state stored when an earlier episode reached the
-  start node (a per-node ring buffer on device; q0 uses S0; an empty buffer falls back to chain);
+  start node (a per-node ring buffer on device; q0 uses S0; an empty buffer falls back to chain).
+  A node's ring fills only while its in-edges train: once they are learnt, no episode arrives
+  there any more (every one starts at or beyond it), so its out-edges train from the ring's
+  last ``buffer_size`` states for good. DiRL keeps the successes of 300 rollouts of the learnt
+  edge; with a ring of 64 the arm's later edges trained on 64 layouts reached a greedy window
+  of 0.93 but 0.63-0.76 from fresh ones (docs/PANDA.md), hence REACHED_BUFFER;
 * ``teleport``: the domain's hand-placed start state for that node.
 
 ``MachineView`` (LFS, GSRS, QRM): one whole-task episode tracked by the reward machine on device;
@@ -65,6 +70,9 @@ from .spec import CompiledSpec
 from .tasks import SubTaskTable, bool_values
 
 RESET_MODES = ("chain", "reached", "teleport")
+# reached mode's stored states per node: a chunk of the arm's near-converged in-edge (64 envs)
+# fills it with about that many distinct layouts; 440 bytes each on the arm
+REACHED_BUFFER = 1024
 EDGE_POLICIES = ("shared", "per_edge")
 EDGE_REWARDS = ("sparse", "dense")
 # DiRL's safety_penalty, charged per step; DiRL charges the violated constraint's value instead
@@ -129,7 +137,7 @@ class GraphView:
     """Sub-task episodes over the abstract graph's edges (module docstring)."""
 
     def __init__(self, domain: Domain, compiled: CompiledSpec, allocated: int = 100,
-                 reset_mode: str = "chain", buffer_size: int = 64,
+                 reset_mode: str = "chain", buffer_size: int = REACHED_BUFFER,
                  edge_policies: str = "per_edge", edge_reward: str = "sparse",
                  gamma: float = 0.99):
         for what, value, options in (("reset mode", reset_mode, RESET_MODES),

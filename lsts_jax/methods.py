@@ -56,7 +56,8 @@ def _graph_view(domain, compiled, cfg, edge_policies="per_edge"):
     and DiRL train and freeze edges one by one, one policy per edge unless told otherwise."""
     allocated = _allocated(domain, cfg)
     return GraphView(domain, compiled, allocated=allocated, reset_mode=cfg.reset_mode,
-                     edge_policies=edge_policies, edge_reward=cfg.edge_reward, gamma=cfg.gamma)
+                     buffer_size=cfg.reached_buffer, edge_policies=edge_policies,
+                     edge_reward=cfg.edge_reward, gamma=cfg.gamma)
 
 
 def _tscl_view(domain, compiled, cfg):

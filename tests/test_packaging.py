@@ -123,10 +123,58 @@ def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
     assert "runs/table/big: its 1 MB checkpoint" in r.stderr and "small" not in r.stderr
 
 
+def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_path):
+    """The folder a GPU call runs in (benchmarks/gpu_workdir.sh): a fresh benchmarks/, the
+    runs/ of the call before on a warm machine (a row whose checkpoint was too large to return
+    goes on), and .resume/'s archives for what is missing, never over a newer file."""
+    import os
+    import tarfile
+
+    work, resume, made = tmp_path / "b", tmp_path / "resume", tmp_path / "made"
+    for rel, text in (("runs/t/big/checkpoints/last.pkl", "returned"),
+                      ("runs/t/small/checkpoints/last.pkl", "small"),
+                      ("runs/t/done/table_row.json", "{}")):
+        (made / rel).parent.mkdir(parents=True, exist_ok=True)
+        (made / rel).write_text(text)
+        os.utime(made / rel, (1e9, 1e9))
+    resume.mkdir()
+    with tarfile.open(resume / "results.tgz", "w:gz") as t:
+        t.add(made / "runs/t/done/table_row.json", "runs/t/done/table_row.json")
+    with tarfile.open(resume / "checkpoints.tgz.part00", "w:gz") as t:
+        for name in ("big", "small"):
+            t.add(made / f"runs/t/{name}/checkpoints/last.pkl",
+                  f"runs/t/{name}/checkpoints/last.pkl")
+    script = ROOT / "benchmarks" / "gpu_workdir.sh"
+
+    def prepare():
+        return subprocess.run(["bash", "-c", f". {script}; prepare_work"], cwd=ROOT,
+                              env={"PATH": "/usr/bin:/bin", "work": str(work),
+                                   "resume": str(resume)}, capture_output=True, text=True)
+
+    r = prepare()     # a fresh machine: .resume/ alone
+    assert r.returncode == 0, r.stderr
+    assert (work / "runs/t/big/checkpoints/last.pkl").read_text() == "returned"
+    assert (work / "benchmarks" / "gpu_workdir.sh").exists() and (work / ".start").exists()
+    # the row ran on past what came back, and wrote something the archives do not hold
+    (work / "runs/t/big/checkpoints/last.pkl").write_text("ran on")
+    (work / "runs/t/big/metrics.jsonl").write_text("{}\n")
+    (work / "benchmarks" / "stale.txt").write_text("from the call before")
+    (work / "runs/t/small/checkpoints/last.pkl").unlink()
+    r = prepare()     # the next call on the same warm machine
+    assert r.returncode == 0, r.stderr
+    assert "kept from an earlier call" in r.stdout
+    assert (work / "runs/t/big/checkpoints/last.pkl").read_text() == "ran on"
+    assert (work / "runs/t/big/metrics.jsonl").exists()
+    assert (work / "runs/t/small/checkpoints/last.pkl").read_text() == "small"
+    assert (work / "runs/t/done/table_row.json").exists()
+    assert not (work / "benchmarks" / "stale.txt").exists()
+
+
 def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_path):
     """benchmarks/bench_panda_spots.sh (the arm's table rows over several GPU calls): every row
     gets the same options, so that rows of other calls and seeds gather into one table; seed
-    0 passes no --seed (the first LSTS row ran without), `reached` adds the reset mode; a bad
+    0 passes no --seed (the first LSTS row ran without), `reached` adds the reset mode and its
+    ring size; a bad
     argument exits 2 with one sentence before anything runs."""
     stand_in = tmp_path / "bin" / "python3"
     stand_in.parent.mkdir()
@@ -145,8 +193,9 @@ def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_pat
     later = script("reached", "dirl_c", "1", "3")
     assert later.returncode == 0
     for part in ("--methods dirl_c --trials 3 --budget 4e6 --edge-budget 2e6",
-                 "--out runs/bench_panda_helper_spots_reached_rows_seed1 --seed 1",
-                 "--reset-mode reached", "spots=true", "--her-greedy-envs 8"):
+                 "--out runs/bench_panda_helper_spots_reached_b1024_rows_seed1 --seed 1",
+                 "--reset-mode reached --reached-buffer 1024", "spots=true",
+                 "--her-greedy-envs 8"):
         assert part in later.stdout, part
     assert first.stdout.split("--spec")[1] == later.stdout.split("--spec")[1]
     longer = script("chain", "lsts", "0", "2", "6e6")

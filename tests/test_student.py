@@ -194,6 +194,36 @@ def test_reached_buffer_stores_the_teleport_states_of_chain_walks():
     assert stats.prefix_steps[0] == 0 and stats.segments[0, 0] == 0 and stats.segments[0, 1] > 0
 
 
+def test_the_reached_buffer_keeps_the_last_arrivals_up_to_its_size():
+    """Once a node's in-edges are learnt no episode arrives there any more, so its out-edges
+    train from its ring for good: the ring holds the last `buffer_size` arrivals (the run's
+    `--reached-buffer`), and restored starts draw from all of them."""
+    from lsts_jax.config import RunConfig
+    from lsts_jax.episodes import REACHED_BUFFER, ring_push
+    from lsts_jax.methods import METHODS
+
+    buf, head = jnp.zeros((2, 4), jnp.int32), jnp.zeros(2, jnp.int32)
+    for first in (0, 4, 8):     # ten arrivals at node 1 over three calls (two masked out)
+        values = jnp.arange(first, first + 4)
+        buf, head = ring_push(buf, head, jnp.ones(4, jnp.int32), values < 10, values, 2)
+    assert int(head[1]) == 10 and int(head[0]) == 0
+    assert sorted(np.asarray(buf[1]).tolist()) == [6, 7, 8, 9]
+
+    d = corridor_domain(length=9)
+    compiled = compile_spec("achieve mid_right ; achieve right", d.predicates)
+    for size in (REACHED_BUFFER, 3):
+        cfg = RunConfig(reset_mode="reached", reached_buffer=size)
+        view = METHODS["lsts"].make_view(d, compiled, cfg)
+        stored, count = view.init_memory(jax.random.PRNGKey(0))
+        assert view.buffer_size == size and stored.pos.shape == (view.num_nodes, size)
+    # starts restored from a full ring of three distinct states use every one of them
+    stored = stored.replace(pos=stored.pos.at[1].set(jnp.array([2, 3, 4], jnp.int32)))
+    plan = route_plan(view, {1: 1}, [False, True], start=1)
+    starts = jax.vmap(lambda k: view.reset(k, plan, (stored, count.at[1].set(3))).env_state.pos)(
+        jax.random.split(jax.random.PRNGKey(1), 64))
+    assert set(np.asarray(starts).tolist()) == {2, 3, 4}
+
+
 def test_teleport_mode_starts_at_the_node():
     _, view, st = make("achieve mid_right ; achieve right", reset_mode="teleport")
     plan = route_plan(view, {1: 1}, [False, True], start=1)
