@@ -16,10 +16,11 @@
 #     it; 1024 of them per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2);
 #     $5: the budget per trial (default 4e6; another adds _budget<it> to the name).
 # The row runs under runs/bench_panda_helper_spots[_reached_b1024]_rows[_seedN]/<row>/, whence
-# gpu_run.sh returns its checkpoint, summary and metrics; the same command resumes it from
-# .resume/ (a warm machine: carry .whl/pkg and .resume only, its /tmp/site holds the rest; two
-# trials' checkpoint at 1.76e6 interactions was 54 MB). Console output goes to the .log beside
-# benchmarks/results/<that name>.
+# gpu_run.sh returns its summary and metrics, and its checkpoint where it fits (two trials' at
+# 1.76e6 interactions was 54 MB, five trials' is larger); the same command resumes it, on a
+# warm machine from the runs/ the call before left there (carry .whl/pkg alone: its /tmp/site
+# holds the rest; benchmarks/gpu_workdir.sh), else from .resume/. Console output goes to the
+# .log beside benchmarks/results/<that name>.
 set -u
 case "${1:-}" in
     chain) mode=() name=bench_panda_helper_spots_rows ;;

@@ -34,7 +34,8 @@ collect() {
               if (total + $1 <= cap) { total += $1; print d "/checkpoints/last.pkl"
                                       print d "/config.json" }
               else if (final) printf "=== %s: its %d MB checkpoint is over what a call " \
-                  "returns beside the others (CHECKPOINT_MB): it starts again next call\n",
+                  "returns beside the others (CHECKPOINT_MB): it goes on only on this warm " \
+                  "machine (gpu_workdir.sh), else starts again\n",
                   d, $1 / 1e6 > "/dev/stderr" }' \
         | tar -czf - -T - | split -b 15M -d - "$out/.parts/checkpoints.tgz.part") \
         && rm -f "$out"/checkpoints.tgz.part* && mv "$out"/.parts/* "$out"/

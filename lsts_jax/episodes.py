@@ -41,7 +41,9 @@ Resets put the episode at the plan's ``start_node`` by one of three modes:
   there any more (every one starts at or beyond it), so its out-edges train from the ring's
   last ``buffer_size`` states for good. DiRL keeps the successes of 300 rollouts of the learnt
   edge; with a ring of 64 the arm's later edges trained on 64 layouts reached a greedy window
-  of 0.93 but 0.63-0.76 from fresh ones (docs/PANDA.md), hence REACHED_BUFFER;
+  of 0.93 but 0.63-0.76 from fresh ones, and a ring of 1024 raised the planar pusher's
+  whole-task success in reached mode from 0.685 to 0.802, level with chain mode's 0.838
+  (five paired trials, docs/PANDA.md): hence REACHED_BUFFER;
 * ``teleport``: the domain's hand-placed start state for that node.
 
 ``MachineView`` (LFS, GSRS, QRM): one whole-task episode tracked by the reward machine on device;

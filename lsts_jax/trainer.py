@@ -376,6 +376,9 @@ class Run:
                                 # with the factory's defaults: what ran, whatever they become
                                 "domain_settings": domain_settings(cfg.domain, options),
                                 "reset_mode": cfg.reset_mode,
+                                # reached mode's stored states per node (None: not stored)
+                                "reached_buffer": (cfg.reached_buffer
+                                                   if cfg.reset_mode == "reached" else None),
                                 "allocated": getattr(self.view, "allocated", None),
                                 "horizon": getattr(self.view, "horizon", None),
                                 "edge_policies": getattr(self.view, "edge_policies", None),

@@ -231,12 +231,14 @@ def test_qrm_trains_heads_that_never_acted():
 @pytest.mark.parametrize("method, options, policies, reward", [
     ("dirl_c", [], "per_edge", "sparse"),
     ("dirl", ["--edge-reward", "dense"], "per_edge", "dense"),
+    ("dirl", ["--reset-mode", "reached", "--reached-buffer", "16"], "per_edge", "sparse"),
     ("tscl", [], "shared", "sparse"),
     ("gsrs", [], None, None), ("qrm", [], None, None), ("rm_ppo", [], None, None)])
 def test_method_runs_end_to_end(method, options, policies, reward, tmp_path):
-    """Each method finishes a tiny run; summary.json names the Student's edge policies and the
-    edge reward (None: whole-task methods), and the final evaluation walks edges (TSCL's shared
-    network included: its answer path is evaluated edge by edge)."""
+    """Each method finishes a tiny run; summary.json names the Student's edge policies, the
+    edge reward (None: whole-task methods) and reached mode's ring size (None in other modes),
+    and the final evaluation walks edges (TSCL's shared network included: its answer path is
+    evaluated edge by edge)."""
     cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path),
                                    "--budget", "4e4", "--edge-budget", "1e4",
                                    "--eval-segments", "20", "--reset-mode", "chain", *options])
@@ -251,6 +253,7 @@ def test_method_runs_end_to_end(method, options, policies, reward, tmp_path):
     assert written["method"] == method
     assert (written["settings"]["edge_policies"], written["settings"]["edge_reward"]) == \
         (policies, reward)
+    assert written["settings"]["reached_buffer"] == (16 if "reached" in options else None)
     if policies:
         assert all(set(t["eval_policy_success"]) <= {"0->1", "1->2", "2->3"}
                    and "0->1" in t["eval_policy_success"] for t in s["trials"])
