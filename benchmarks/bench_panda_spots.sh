@@ -13,8 +13,9 @@
 #
 # $1: reset mode, chain (the paper's) or reached (DiRL's: an edge's episodes start from stored
 #     states that reached its source node, so `p2`'s do not first walk the three edges before
-#     it; 1024 of them per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs); $3: --seed (default 0); $4: trials (default 2);
-#     $5: the budget per trial (default 4e6; another adds _budget<it> to the name).
+#     it; 1024 of them per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs);
+#     $3: --seed (default 0); $4: trials (default 2); $5: the budget per trial (default 4e6;
+#     another adds _budget<it> to the name).
 # The row runs under runs/bench_panda_helper_spots[_reached_b1024]_rows[_seedN]/<row>/, whence
 # gpu_run.sh returns its summary and metrics, and its checkpoint where it fits (two trials' at
 # 1.76e6 interactions was 54 MB, five trials' is larger); the same command resumes it, on a

@@ -272,11 +272,18 @@ class RunConfig:
         d["hidden"], d["her_hidden"] = list(self.hidden), list(self.her_hidden)
         if self.domain != "gridworld":
             del d["map"]
+        # reached mode's ring only where it is stored or was set: runs recorded before the
+        # option existed then match (and resume) as they ran
+        if self.reset_mode != "reached" and self.reached_buffer == REACHED_BUFFER:
+            del d["reached_buffer"]
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> RunConfig:
-        """The configuration that `to_dict` recorded as `d` (what `--resume` rebuilds)."""
+        """The configuration that `to_dict` recorded as `d` (what `--resume` rebuilds). A
+        reached-mode record without `reached_buffer` ran before the option, with 64."""
+        if d.get("reset_mode") == "reached":
+            d = {"reached_buffer": 64, **d}
         return cls(**{**d, "hidden": tuple(d["hidden"]),
                       "her_hidden": tuple(d.get("her_hidden", HERConfig.hidden))})
 

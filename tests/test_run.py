@@ -247,6 +247,32 @@ def test_recorded_settings_name_a_map_only_for_the_gridworld():
         assert RunConfig.from_dict(d) == cfg
 
 
+def test_recorded_settings_name_the_reached_ring_where_it_counts(tmp_path):
+    """config.json records `reached_buffer` in reached mode or where it was set, so that a run
+    recorded before the option existed (Table 2's chain-mode checkpoints) still resumes
+    (benchmarks/paper_table.py `_same_run`), and a reached-mode record without it rebuilds
+    the ring of 64 it ran with."""
+    from benchmarks.paper_table import _same_run
+
+    for options, recorded in (([], False), (["--reset-mode", "reached"], True),
+                              (["--reached-buffer", "32"], True)):
+        cfg, _ = parse_config(["--out", str(tmp_path), *options])
+        d = cfg.to_dict()
+        assert ("reached_buffer" in d) == recorded
+        assert RunConfig.from_dict(d) == cfg
+    cfg, _ = parse_config(["--out", str(tmp_path)])
+    earlier = {k: v for k, v in cfg.to_dict().items() if k != "reached_buffer"}
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "last.pkl").write_bytes(b"")
+    (tmp_path / "config.json").write_text(json.dumps({"config": earlier}))
+    assert _same_run(str(tmp_path), cfg)
+    old = {**earlier, "reset_mode": "reached"}
+    assert RunConfig.from_dict(old).reached_buffer == 64
+    reached, _ = parse_config(["--out", str(tmp_path), "--reset-mode", "reached"])
+    (tmp_path / "config.json").write_text(json.dumps({"config": old}))
+    assert not _same_run(str(tmp_path), reached)
+
+
 def test_config_files(tmp_path):
     (tmp_path / "c.yaml").write_text("method: lsts_ct\ntrials: 3\nnum-envs: 32\n")
     cfg, _ = parse_config(["--config", str(tmp_path / "c.yaml"), "--trials", "4"])
