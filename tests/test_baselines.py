@@ -62,9 +62,15 @@ def test_dirl_settles_nodes_in_dijkstra_order(compiled):
     trained = []
     while not t.done:
         e = g.edges[t.edge]
+        # what a checkpoint may store as it began (trainer.py): exactly the edges whose
+        # training is over, every one of which no later plan trains
+        assert t.frozen() == sorted(edge_id(g, *x) for x in trained)
         trained.append((e.src, e.dst))
         plan = t.plan()
         assert plan.trainable[t.edge] and plan.start_node == 0   # chain: walk from S0
+        t.observe(chunk(len(g.edges), t.edge, 0.0, steps=3000))  # the whole fixed budget
+        assert t.phase == "eval" and t.frozen() == sorted(edge_id(g, *x) for x in trained)
+        assert not t.plan().trainable.any()
         finish_edge(t, rates[e.src, e.dst], steps=1000)
     # q1 (cost -log .9) settles before q2 (-log .5); q3 is reached cheapest through q2 (.45 >
     # .18) although q1's edge to it was trained first
@@ -72,8 +78,8 @@ def test_dirl_settles_nodes_in_dijkstra_order(compiled):
     assert trained == [(0, 1), (0, 2), (1, 3), (2, 3), (3, 4)]
     assert t.converged and [(g.edges[i].src, g.edges[i].dst) for i in t.path] == \
         [(0, 2), (2, 3), (3, 4)]
-    # every edge: 3 training chunks (the fixed budget) + 1 evaluation chunk, all counted
-    assert t.interactions == 5 * 4 * 1000
+    # every edge: one training chunk of the fixed budget + 1 evaluation chunk, all counted
+    assert t.interactions == 5 * (3000 + 1000)
 
 
 def test_dirl_an_edge_that_never_succeeds_reaches_nothing(compiled):

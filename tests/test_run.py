@@ -71,13 +71,25 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     assert_resumes_to(out, tmp_path)
 
 
-def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(lsts_run, tmp_path):
+@pytest.fixture(scope="module")
+def dirl_c_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dirl_c")
+    r = cli(*SMALL, "--method", "dirl_c", "--edge-budget", "1e5", "--out", str(out))
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out, r
+
+
+@pytest.mark.parametrize("method", ["lsts", "dirl_c"])
+def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(method, request,
+                                                                         tmp_path):
     """A checkpoint stores a learnt edge's Adam moments as they began (nothing trains that
-    edge again: Teacher.frozen; its step count stays), and the run resumed from it still ends
-    with the same summary as one never interrupted."""
-    out, _ = lsts_run
-    cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
-                                   "--checkpoint-every", "0"])
+    edge again: Teacher.frozen, LSTS's learnt edges and DiRL's evaluated ones; its step count
+    stays), and the run resumed from it still ends with the same summary as one never
+    interrupted."""
+    out, _ = request.getfixturevalue(f"{method}_run")
+    budget = ["--edge-budget", "1e5"] if method == "dirl_c" else []
+    cfg, _ = parse_config(SMALL + ["--method", method, "--out", str(tmp_path),
+                                   "--checkpoint-every", "0", *budget])
     r = Run(cfg)
     (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict()}))
     while not r._frozen_policies().any():

@@ -97,6 +97,13 @@ class DiRLTeacher(RouteTeacher):
             hp.trainable[:] = False
         return hp
 
+    def frozen(self) -> list[int]:
+        """Edges past their training phase: DiRL trains each out-edge of a settled node once,
+        then evaluates it with nothing trainable (`plan`) and never returns to it."""
+        done = set(self.p_hat) | ({self.edge} if self.phase == "eval" and self.edge >= 0
+                                  else set())
+        return sorted(done)
+
     # ------------------------------------------------------------------ learning
     def observe(self, r: ChunkResult) -> None:
         self._count(r)
