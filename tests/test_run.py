@@ -60,6 +60,21 @@ def assert_resumes_to(out, run_dir):
     assert got["trials"] == [dict(t) for t in want["trials"]]
 
 
+def assert_frozen_state_stored_as_begun(saved, start, now, frozen) -> bool:
+    """Optimiser leaves (trials, policies first) as a checkpoint stores them: a frozen
+    policy's as they began, every other's, and every step count, as they are now. Returns
+    whether any frozen policy's state had moved (there was something to store as it began)."""
+    moved = False
+    for s_leaf, i_leaf, n_leaf in zip(*(jax.tree.leaves(t) for t in (saved, start, now))):
+        if s_leaf.ndim == 2:                   # Adam's step counts: kept, small
+            np.testing.assert_array_equal(s_leaf, n_leaf)
+            continue
+        np.testing.assert_array_equal(s_leaf[frozen], i_leaf[frozen])
+        np.testing.assert_array_equal(s_leaf[~frozen], n_leaf[~frozen])
+        moved |= not np.array_equal(n_leaf[frozen], i_leaf[frozen])
+    return moved
+
+
 def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     out, _ = lsts_run
     cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
@@ -99,15 +114,8 @@ def test_a_resume_past_a_learnt_edge_is_exact_without_its_training_state(method,
     r.save_checkpoint()
     saved = r.read_checkpoint(str(tmp_path))["carry"].opt_state
     start, now = r._initial_carry().opt_state, r.full_carry().opt_state
-    moved = False
-    for s_leaf, i_leaf, n_leaf in zip(*(jax.tree.leaves(t) for t in (saved, start, now))):
-        if s_leaf.ndim == 2:                   # Adam's step counts: kept, small
-            np.testing.assert_array_equal(s_leaf, n_leaf)
-            continue
-        np.testing.assert_array_equal(s_leaf[frozen], i_leaf[frozen])
-        np.testing.assert_array_equal(s_leaf[~frozen], n_leaf[~frozen])
-        moved |= not np.array_equal(n_leaf[frozen], i_leaf[frozen])
-    assert moved                               # the learnt edge had trained: there was state
+    # the learnt edge had trained: there was state to store as it began
+    assert assert_frozen_state_stored_as_begun(saved, start, now, frozen)
     del r
     assert_resumes_to(out, tmp_path)
 
@@ -167,10 +175,7 @@ def test_compaction_parks_finished_trials(tmp_path):
     for a, b in zip(jax.tree.leaves(full.replace(opt_state=())),
                     jax.tree.leaves(back.replace(opt_state=()))):
         np.testing.assert_array_equal(a, b)
-    for a, b, i in zip(*(jax.tree.leaves(c.opt_state) for c in (full, back, start))):
-        if a.ndim > 2:
-            np.testing.assert_array_equal(b[frozen], i[frozen])
-            np.testing.assert_array_equal(b[~frozen], a[~frozen])
+    assert_frozen_state_stored_as_begun(back.opt_state, start.opt_state, full.opt_state, frozen)
     s = r.write_outputs()
     assert s["trials"][0]["converged"] and s["trials"][0]["final_success"] >= 0.9
     assert len(s["trials"]) == 3

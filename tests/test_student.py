@@ -10,7 +10,9 @@ from scipy.stats import norm
 
 from corridor import corridor_domain
 from pointmass import pointmass_domain
-from lsts_jax.episodes import GraphView, MachineView, Plan, draw
+from lsts_jax.config import RunConfig
+from lsts_jax.episodes import REACHED_BUFFER, GraphView, MachineView, Plan, draw, ring_push
+from lsts_jax.methods import METHODS
 from lsts_jax.spec import compile_spec
 from lsts_jax.student.distributions import SquashedGaussian
 from lsts_jax.student.ppo import PPOConfig, Student
@@ -198,10 +200,6 @@ def test_the_reached_buffer_keeps_the_last_arrivals_up_to_its_size():
     """Once a node's in-edges are learnt no episode arrives there any more, so its out-edges
     train from its ring for good: the ring holds the last `buffer_size` arrivals (the run's
     `--reached-buffer`), and restored starts draw from all of them."""
-    from lsts_jax.config import RunConfig
-    from lsts_jax.episodes import REACHED_BUFFER, ring_push
-    from lsts_jax.methods import METHODS
-
     buf, head = jnp.zeros((2, 4), jnp.int32), jnp.zeros(2, jnp.int32)
     for first in (0, 4, 8):     # ten arrivals at node 1 over three calls (two masked out)
         values = jnp.arange(first, first + 4)
