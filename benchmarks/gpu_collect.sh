@@ -3,6 +3,7 @@
 # work folder ($work, default /tmp/b, where the commands ran) into $out. Apart so that
 # tests/test_packaging.py can run it on a folder of stand-in files.
 work=${work:-/tmp/b}
+parts_py="$(dirname "${BASH_SOURCE[0]}")/checkpoint_parts.py"
 
 # Gathers into $out every new result file and what --reuse needs to resume a row cut off
 # mid-run (a later call carries it in .resume/). Each archive is written under a temporary name
@@ -22,22 +23,14 @@ collect() {
     if [ "$(wc -c < "$out/results.tgz")" -gt 16000000 ]; then
         echo "=== results.tgz is over 16 MB: the device will not return it" >&2
     fi
-    # The rows' checkpoints, smallest first, as many as fit CHECKPOINT_MB (default 60 of the 64
-    # MiB a call returns; a cold call carries about 55 MB of them back in beside the tree and
-    # the gridworld wheels, a warm one without the wheels about 57). Session 41's four
-    # Table 2 rows were 231 MB together, QRM's 318 MB raw of it, and the returned pieces held
-    # only the first rows whole: one row too large for a call no longer costs the others.
-    rm -rf "$out/.parts" && mkdir "$out/.parts"
-    (cd "$work" && find runs -path '*/checkpoints/last.pkl' -printf '%s %h\n' 2>/dev/null \
-        | sort -n | awk -v cap="$(( ${CHECKPOINT_MB:-60} * 1000000 ))" -v final="${1:-}" '
-            { d = $2; sub("/checkpoints$", "", d)
-              if (total + $1 <= cap) { total += $1; print d "/checkpoints/last.pkl"
-                                      print d "/config.json" }
-              else if (final) printf "=== %s: its %d MB checkpoint is over what a call " \
-                  "returns beside the others (CHECKPOINT_MB): it goes on only on this warm " \
-                  "machine (gpu_workdir.sh), else starts again\n",
-                  d, $1 / 1e6 > "/dev/stderr" }' \
-        | tar -czf - -T - | split -b 15M -d - "$out/.parts/checkpoints.tgz.part") \
-        && rm -f "$out"/checkpoints.tgz.part* && mv "$out"/.parts/* "$out"/
-    rm -rf "$out/.parts"
+    # The unfinished rows' checkpoints (benchmarks/checkpoint_parts.py): each row packed into
+    # parts in $work.outbox, and the whole rows that fit CHECKPOINT_MB (default 60 of the 64
+    # MiB a call returns) into $out, smallest first, with the manifest of every row's parts.
+    # Session 41's four Table 2 rows were 231 MB together, QRM's 318 MB raw of it; the rest
+    # comes back through `checkpoint_parts send` in the next calls on the same warm machine,
+    # which the last collect says.
+    local quiet=--quiet
+    [ -n "${1:-}" ] && quiet=
+    python3 "$parts_py" pack "$work" "$work.outbox" \
+        && python3 "$parts_py" send "$work.outbox" "$out" --first $quiet
 }

@@ -9,12 +9,14 @@
 # archive, $OUT/results.tgz, refreshed every minute and after each command; each command runs
 # under `timeout` with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps
 # what came before, and a call the device itself cuts off returns the last minute's archives.
-# Checkpoints of table rows still running go to $OUT/checkpoints.tgz.partNN, pieces of 15 MB (the
-# device returns files of at most 16 MiB; ten TurtleBot trials' checkpoints are larger), smallest
-# first up to CHECKPOINT_MB (benchmarks/gpu_collect.sh); put
-# every returned file in .resume/ (ignored; name it in carry) and the next call's `--reuse` picks
-# the rows up there. On a machine kept warm between calls, runs/ stays from the call before
-# (benchmarks/gpu_workdir.sh), so rows whose checkpoints are too large to return go on there.
+# Checkpoints of table rows still running go to $OUT as one archive per row in parts of 15 MB
+# (the device returns files of at most 16 MiB) with a manifest, whole rows smallest first up to
+# CHECKPOINT_MB, the rest through further calls on the same warm machine
+# (benchmarks/checkpoint_parts.py says how); merge every call's returned folder into .resume/
+# (ignored; name it in carry) with `python -m benchmarks.checkpoint_parts take .resume DIR...`
+# and the next call's `--reuse` picks the rows up there: more parts than a call carries go in
+# through staging calls, `bash benchmarks/gpu_run.sh` with no command. On a machine kept warm
+# between calls, runs/ stays from the call before (benchmarks/gpu_workdir.sh).
 #
 #   bash benchmarks/gpu_run.sh "python3 -m benchmarks.bench_student --gpu" \
 #                              "python3 -m benchmarks.bench_lsts"
@@ -52,6 +54,9 @@ fi
 # /tmp/b: benchmarks/, the runs/ of an earlier call on this warm machine, and .resume/'s
 # archives (finished rows, checkpoints of cut-off ones): benchmarks/gpu_workdir.sh
 . "$(dirname "$0")/gpu_workdir.sh"
+# No command: a staging call, which brings the checkpoint parts it carries in .resume/ into the
+# warm machine's inbox, for a later call to unpack (more parts than one call carries)
+if [ $# -eq 0 ]; then stage_parts; exit; fi
 prepare_work || exit 1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 out=${OUT:-/tmp/out} && mkdir -p "$out"

@@ -4,13 +4,23 @@
 # .resume/ carried back in. Apart so that tests/test_packaging.py can run it on stand-in files.
 #
 # A machine kept warm between calls keeps its /tmp, so runs/ stays from the call before: a row
-# whose checkpoint is too large to return (the arm's five-trial rows, QRM's 68 heads on Table 2)
-# goes on through a chain of calls on one warm machine. .resume/ (whatever an earlier call
-# returned) then adds only what is missing or newer there: tar's --keep-newer-files leaves a
-# checkpoint written after the returned one in place (and says so). On a fresh machine runs/
-# starts empty and .resume/ alone resumes rows, as before.
+# goes on through a chain of calls on one warm machine. .resume/ (whatever earlier calls
+# returned, merged by `python -m benchmarks.checkpoint_parts take`) then adds only what is
+# missing or newer there: results.tgz through tar's --keep-newer-files, the rows' checkpoint
+# parts through checkpoint_parts.py (never over a newer checkpoint). The parts may be more than
+# one call carries: each call's .resume/ goes into $inbox (kept while the machine is warm) by
+# `stage_parts`, and only a call that runs commands unpacks them, refusing while a row of the
+# manifest lacks a part. On a fresh machine runs/ starts empty and .resume/ alone resumes rows.
 work=${work:-/tmp/b}
 resume=${resume:-.resume}
+inbox=${inbox:-$work.inbox}
+parts_py="$(dirname "${BASH_SOURCE[0]}")/checkpoint_parts.py"
+
+# What .resume/ carried (results.tgz, the manifest, checkpoint parts) into $inbox, which a
+# warm machine keeps between calls; says which rows are whole there.
+stage_parts() {
+    python3 "$parts_py" stage "$inbox" "$resume"
+}
 
 prepare_work() {
     local kept="$work.runs.kept"
@@ -22,12 +32,10 @@ prepare_work() {
     rm -rf "$work" && mkdir -p "$work" && cp -r benchmarks "$work/" || return 1
     [ -d "$kept" ] && mv "$kept" "$work/runs"
     touch "$work/.start"
+    stage_parts || return 1
     local t
-    for t in "$resume"/*.tgz; do
+    for t in "$inbox"/*.tgz; do
         [ -f "$t" ] && tar -xzf "$t" --keep-newer-files -C "$work"
     done
-    if ls "$resume"/checkpoints.tgz.part* >/dev/null 2>&1; then
-        cat "$resume"/checkpoints.tgz.part* | tar -xzf - --keep-newer-files -C "$work"
-    fi
-    return 0
+    python3 "$parts_py" unpack "$work" "$inbox"
 }

@@ -85,21 +85,29 @@ def test_gpu_run_refuses_a_missing_or_stale_package_wheel(tmp_path):
 
 def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
     """What a GPU call returns (benchmarks/gpu_collect.sh): every new result file and a run's
-    summary and metrics, never its checkpoint, in results.tgz; the checkpoints, smallest first,
-    as many whole ones as fit CHECKPOINT_MB, and the last collect names each row left out."""
-    import io
+    summary and metrics, never its checkpoint, in results.tgz; the unfinished rows' checkpoints
+    packed in the outbox, the manifest and, smallest first, the whole rows that fit
+    CHECKPOINT_MB, and the last collect names each row left out; a finished row's checkpoint
+    (older than its table_row.json: .resume/ restored it on a warm machine) neither comes back
+    nor takes room."""
+    import json
+    import os
     import tarfile
 
     work, out = tmp_path / "b", tmp_path / "out"
     (work / "benchmarks" / "results").mkdir(parents=True)
     out.mkdir()
     (work / ".start").touch()
-    for name, size in (("big", 1_800_000), ("small", 400_000), ("mid", 1_200_000)):
+    for name, size in (("big", 1_800_000), ("small", 400_000), ("mid", 1_200_000),
+                       ("done", 300_000)):
         run = work / "runs" / "table" / name
         (run / "checkpoints").mkdir(parents=True)
-        (run / "checkpoints" / "last.pkl").write_bytes(bytes(size))
+        (run / "checkpoints" / "last.pkl").write_bytes(os.urandom(size))
         for f in ("config.json", "summary.json", "metrics.jsonl"):
             (run / f).write_text("{}\n")
+    done = work / "runs" / "table" / "done"
+    os.utime(done / "checkpoints" / "last.pkl", (1e9, 1e9))
+    (done / "table_row.json").write_text("{}\n")
     (work / "runs" / "table" / "mid" / "plots").mkdir()
     (work / "runs" / "table" / "mid" / "plots" / "curves.png").write_bytes(b"png")
     (work / "benchmarks" / "results" / "row.json").write_text("{}\n")
@@ -114,21 +122,25 @@ def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
     assert {f"runs/table/{n}/{f}" for n in ("big", "small", "mid")
             for f in ("config.json", "summary.json", "metrics.jsonl")} <= results
     assert not any("checkpoints" in n or "plots" in n for n in results)
-    parts = sorted(out.glob("checkpoints.tgz.part*"))
-    with tarfile.open(fileobj=io.BytesIO(b"".join(p.read_bytes() for p in parts)),
-                      mode="r:gz") as t:
-        kept = set(t.getnames())
-    assert kept == {f"runs/table/{n}/{f}" for n in ("small", "mid")
-                    for f in ("checkpoints/last.pkl", "config.json")}
-    assert "runs/table/big: its 1 MB checkpoint" in r.stderr and "small" not in r.stderr
+    manifest = json.loads((out / "checkpoints.manifest").read_text())
+    assert [row["row"] for row in manifest["rows"]] == [
+        "runs/table/small", "runs/table/mid", "runs/table/big"]
+    assert sorted(p.name for p in out.glob("ckpt.*")) == [
+        "ckpt.runs.table.mid.tgz.part00", "ckpt.runs.table.small.tgz.part00"]
+    assert (work.parent / "b.outbox" / "ckpt.runs.table.big.tgz.part00").exists()
+    assert "runs/table/big (2 MB)" in r.stderr and "send" in r.stderr
+    assert "small" not in r.stderr and "done" not in r.stderr
 
 
 def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_path):
     """The folder a GPU call runs in (benchmarks/gpu_workdir.sh): a fresh benchmarks/, the
     runs/ of the call before on a warm machine (a row whose checkpoint was too large to return
-    goes on), and .resume/'s archives for what is missing, never over a newer file."""
+    goes on), and .resume/'s results and checkpoint parts for what is missing, never over a
+    newer file; a row of the manifest without all its parts stops the call before it runs."""
     import os
     import tarfile
+
+    from benchmarks import checkpoint_parts
 
     work, resume, made = tmp_path / "b", tmp_path / "resume", tmp_path / "made"
     for rel, text in (("runs/t/big/checkpoints/last.pkl", "returned"),
@@ -137,13 +149,9 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
         (made / rel).parent.mkdir(parents=True, exist_ok=True)
         (made / rel).write_text(text)
         os.utime(made / rel, (1e9, 1e9))
-    resume.mkdir()
+    checkpoint_parts.pack(str(made), str(resume))
     with tarfile.open(resume / "results.tgz", "w:gz") as t:
         t.add(made / "runs/t/done/table_row.json", "runs/t/done/table_row.json")
-    with tarfile.open(resume / "checkpoints.tgz.part00", "w:gz") as t:
-        for name in ("big", "small"):
-            t.add(made / f"runs/t/{name}/checkpoints/last.pkl",
-                  f"runs/t/{name}/checkpoints/last.pkl")
     script = ROOT / "benchmarks" / "gpu_workdir.sh"
 
     def prepare():
@@ -168,6 +176,14 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
     assert (work / "runs/t/small/checkpoints/last.pkl").read_text() == "small"
     assert (work / "runs/t/done/table_row.json").exists()
     assert not (work / "benchmarks" / "stale.txt").exists()
+    # a fresh machine again, whose .resume/ lacks a part the manifest lists
+    (resume / "ckpt.runs.t.small.tgz.part00").unlink()
+    for path in (work, tmp_path / "b.inbox"):
+        subprocess.run(["rm", "-rf", str(path)], check=True)
+    r = prepare()
+    assert r.returncode != 0
+    assert "runs/t/small: ckpt.runs.t.small.tgz.part00" in r.stderr
+    assert not (work / "runs/t/big/checkpoints/last.pkl").exists()
 
 
 def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_path):
