@@ -191,50 +191,74 @@ def _locate(manifest: dict, folders: list[str]) -> tuple[dict, dict]:
     return found, missing
 
 
-def _newest_manifest(folders: list[str]) -> dict | None:
+def _merged_manifest(folders: list[str]) -> dict | None:
+    """Every row of the folders' manifests, each at its newest entry whose parts are all
+    there (else its newest): a session that carried some rows returns a manifest of those
+    alone, the others' entries stay, and a snapshot whose parts did not all come back does not
+    replace a whole older one."""
     manifests = [m for m in (read_manifest(f) for f in folders) if m is not None]
-    return max(manifests, key=lambda m: m["made"]) if manifests else None
+    if not manifests:
+        return None
+    entries: dict[str, list[dict]] = {}
+    for m in manifests:
+        for r in m["rows"]:
+            entries.setdefault(r["row"], []).append(r)
+    rows = []
+    for candidates in entries.values():
+        candidates.sort(key=lambda r: -r["mtime"])
+        rows.append(next((r for r in candidates if not _locate({"rows": [r]}, folders)[1]),
+                         candidates[0]))
+    return {"made": max(m["made"] for m in manifests),
+            "rows": sorted(rows, key=lambda r: (r["checkpoint_bytes"], r["row"]))}
+
+
+def _gather(manifest: dict, sources: list[str], dest: str) -> dict:
+    """The manifest and the parts it lists from `sources` into `dest`; returns the rows still
+    missing parts there."""
+    _write_atomic(os.path.join(dest, MANIFEST), json.dumps(manifest, indent=1).encode())
+    found, _ = _locate(manifest, [*sources, dest])
+    for name, path in found.items():
+        if os.path.abspath(os.path.dirname(path)) != os.path.abspath(dest):
+            _copy_atomic(path, os.path.join(dest, name))
+    return _locate(manifest, [dest])[1]
 
 
 def stage(sources: list[str], inbox: str) -> tuple[dict | None, dict]:
-    """Copies the archives of result files (results.tgz), the manifest (the newest) and the
-    parts in `sources` into `inbox`; returns the manifest and the rows still missing parts
-    there."""
+    """Copies the archives of result files (results.tgz), the merged manifest and the parts
+    in `sources` into `inbox`; returns the manifest and the rows still missing parts there."""
     os.makedirs(inbox, exist_ok=True)
     for src in sources:
         for name in os.listdir(src) if os.path.isdir(src) else []:
             if name.endswith(".tgz") and os.path.abspath(src) != os.path.abspath(inbox):
                 _copy_atomic(os.path.join(src, name), os.path.join(inbox, name))
-    manifest = _newest_manifest([inbox, *sources])
-    if manifest is None:
-        return None, {}
-    _write_atomic(os.path.join(inbox, MANIFEST), json.dumps(manifest, indent=1).encode())
-    found, _ = _locate(manifest, [*sources, inbox])
-    for name, path in found.items():
-        if os.path.abspath(os.path.dirname(path)) != os.path.abspath(inbox):
-            _copy_atomic(path, os.path.join(inbox, name))
-    _, missing = _locate(manifest, [inbox])
-    return manifest, missing
+    manifest = _merged_manifest([inbox, *sources])
+    return (None, {}) if manifest is None else (manifest, _gather(manifest, sources, inbox))
 
 
 def unpack(work: str, inbox: str) -> list[str]:
-    """Extracts every row of the inbox's manifest into `work`, but rows finished there since
-    their checkpoint, never over a file as new or newer there (a warm machine's checkpoint that
-    went on past the archive). Refuses, touching nothing, while a row lacks a part."""
+    """Extracts the rows of the inbox's manifest into `work`, never over a file as new or
+    newer there (a warm machine's checkpoint that went on past the archive). A row finished
+    there since its checkpoint, or none of whose parts were carried, is left out, and says so;
+    a row with some of its parts refuses the call, touching nothing."""
     manifest = read_manifest(inbox)
     if manifest is None:
         return []
-    rows = []
+    found, missing = _locate(manifest, [inbox])
+    rows, partial = [], {}
     for r in manifest["rows"]:
         done = os.path.join(work, r["row"], "table_row.json")
         if os.path.exists(done) and os.path.getmtime(done) > r["mtime"]:
             print(f"=== {r['row']}: finished here since its checkpoint, not restored")
+        elif len(missing.get(r["row"], ())) == len(r["parts"]):
+            print(f"=== {r['row']}: its checkpoint was not carried; a command that runs the "
+                  "row starts it again")
+        elif r["row"] in missing:
+            partial[r["row"]] = missing[r["row"]]
         else:
             rows.append(r)
-    found, missing = _locate({"rows": rows}, [inbox])
-    if missing:
+    if partial:
         raise PartsError("checkpoint parts missing or damaged: " + "; ".join(
-            f"{row}: {', '.join(parts)}" for row, parts in missing.items())
+            f"{row}: {', '.join(parts)}" for row, parts in partial.items())
             + ". Carry them (python -m benchmarks.checkpoint_parts status .resume lists them) "
             "or start them again (python -m benchmarks.checkpoint_parts drop .resume ROW)")
     for r in rows:
@@ -253,8 +277,9 @@ def unpack(work: str, inbox: str) -> list[str]:
     return [r["row"] for r in rows]
 
 
-def _merge_results(dest: str, archives: list[str]) -> None:
-    """One results.tgz holding every file of `archives`, the newest copy of each."""
+def _merge_results(dest: str, archives: list[str]) -> dict[str, float]:
+    """One results.tgz holding every file of `archives`, the newest copy of each; returns the
+    mtime of each row's table_row.json there (row folder: mtime)."""
     files: dict[str, tuple[float, bytes]] = {}
     for a in archives:
         with tarfile.open(a) as t:
@@ -268,19 +293,28 @@ def _merge_results(dest: str, archives: list[str]) -> None:
             info.mtime, info.size = files[name][0], len(files[name][1])
             t.addfile(info, io.BytesIO(files[name][1]))
     _write_atomic(os.path.join(dest, RESULTS), buf.getvalue())
+    return {os.path.dirname(n): files[n][0] for n in files
+            if os.path.basename(n) == "table_row.json"}
 
 
 def take(dest: str, calls: list[str]) -> tuple[dict | None, dict]:
     """Merges the folders GPU calls returned into `dest` (.resume/): their results.tgz into
-    one, the newest manifest and its parts; parts that manifest does not list go."""
+    one, the manifests into one (`_merged_manifest`) less the rows whose table_row.json in the
+    results is newer than their checkpoint (finished), and its parts; parts it does not list
+    go."""
     os.makedirs(dest, exist_ok=True)
+    finished = {}
     archives = [os.path.join(f, RESULTS) for f in [dest, *calls]
                 if os.path.exists(os.path.join(f, RESULTS))]
     if archives:
-        _merge_results(dest, archives)
-    manifest, missing = stage(calls, dest)
-    if manifest is not None:
-        _prune(dest, manifest)
+        finished = _merge_results(dest, archives)
+    manifest = _merged_manifest([dest, *calls])
+    if manifest is None:
+        return None, {}
+    manifest["rows"] = [r for r in manifest["rows"]
+                        if finished.get(r["row"], float("-inf")) <= r["mtime"]]
+    missing = _gather(manifest, calls, dest)
+    _prune(dest, manifest)
     return manifest, missing
 
 
@@ -296,13 +330,15 @@ def drop(folder: str, rows: list[str]) -> None:
     _prune(folder, manifest)
 
 
-def carry_groups(folder: str, cap_mb: float, max_paths: int) -> list[list[str]]:
-    """The folder's manifest, results and parts as carry lists of at most `cap_mb` and
+def carry_groups(folder: str, cap_mb: float, max_paths: int,
+                 only: str = "") -> list[list[str]]:
+    """The folder's manifest, results and parts (of the rows whose folder contains `only`:
+    a session need not carry rows it does not run) as carry lists of at most `cap_mb` and
     `max_paths` paths each, the manifest and results in the first."""
     manifest = read_manifest(folder)
     names = [n for n in (MANIFEST, RESULTS) if os.path.exists(os.path.join(folder, n))]
     if manifest:
-        names += [p["file"] for r in manifest["rows"] for p in r["parts"]]
+        names += [p["file"] for r in manifest["rows"] if only in r["row"] for p in r["parts"]]
     groups, size = [[]], 0
     for n in names:
         s = os.path.getsize(os.path.join(folder, n))
@@ -314,9 +350,10 @@ def carry_groups(folder: str, cap_mb: float, max_paths: int) -> list[list[str]]:
     return groups if groups[0] else []
 
 
-def _report(manifest: dict | None, missing: dict, folder: str, cap_mb: float | None) -> None:
+def _report(manifest: dict | None, missing: dict, folder: str, cap_mb: float | None,
+            only: str = "") -> None:
     """Each row of the manifest, whole or which parts it lacks; with `cap_mb`, the folder's
-    carry groups (here, for the next session's calls)."""
+    carry groups (here, for the next session's calls) of the rows `only` selects."""
     if manifest is None:
         print(f"{folder}: no checkpoint manifest")
         return
@@ -325,7 +362,7 @@ def _report(manifest: dict | None, missing: dict, folder: str, cap_mb: float | N
         state = (f"missing {', '.join(missing[r['row']])}" if r["row"] in missing
                  else "whole")
         print(f"{r['row']}: {len(r['parts'])} parts, {size:.1f} MB, {state}")
-    for i, g in enumerate(carry_groups(folder, cap_mb, 7) if cap_mb else []):
+    for i, g in enumerate(carry_groups(folder, cap_mb, 7, only) if cap_mb else []):
         print(f"carry group {i + 1}: {json.dumps(g)}")
 
 
@@ -358,6 +395,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("status", help="here: which rows FOLDER holds whole, the carry groups")
     p.add_argument("folder")
     p.add_argument("--cap-mb", type=float, default=50)
+    p.add_argument("--only", default="", help="carry groups of the rows whose folder has this")
     a = ap.parse_args(argv)
     try:
         if a.verb == "pack":
@@ -377,7 +415,7 @@ def main(argv=None) -> int:
         else:
             manifest = read_manifest(a.folder)
             _report(manifest, _locate(manifest, [a.folder])[1] if manifest else {}, a.folder,
-                    a.cap_mb)
+                    a.cap_mb, a.only)
     except (PartsError, OSError, tarfile.TarError) as e:
         print(f"checkpoint_parts: {e}", file=sys.stderr)
         return 1

@@ -80,7 +80,7 @@ for cmd in "$@"; do
     start=$(date +%s)
     # while it runs, in case the device's own limit cuts the call short
     collect_every_minute & collector=$!
-    (cd /tmp/b && timeout "$left" bash -c "$cmd") || status=$?
+    (cd "$work" && timeout "$left" bash -c "$cmd") || status=$?
     kill "$collector" 2>/dev/null; wait "$collector" 2>/dev/null
     echo "=== took $(( $(date +%s) - start )) s (status $status)"
     collect final

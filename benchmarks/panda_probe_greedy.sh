@@ -12,11 +12,11 @@
 #   bash benchmarks/gpu_run.sh "bash benchmarks/panda_probe_greedy.sh 540 spots"
 #
 # The run lives under runs/, whence gpu_run.sh returns its checkpoint (28 MB for two trials
-# at 1.9e6 interactions, 49 MB at 3e6) as checkpoints.tgz.partNN; its config, metrics and
-# summary are copied to benchmarks/results/<name>/ (in results.tgz), its console output to
-# the .log beside. With both archives in .resume/ the same command resumes it: on a warm
-# machine that still holds /tmp/site (gpu_run.sh says so), carry .whl/gridbench, .whl/pkg
-# and .resume without .whl/mjx, or the call carries more than 64 MiB.
+# at 1.9e6 interactions, 49 MB at 3e6) in parts (benchmarks/checkpoint_parts.py); its config,
+# metrics and summary are copied to benchmarks/results/<name>/ (in results.tgz), its console
+# output to the .log beside. With the returned files in .resume/ the same command resumes it:
+# on a warm machine that still holds /tmp/site (gpu_run.sh says so), carry .whl/gridbench,
+# .whl/pkg and .resume without .whl/mjx, or the call carries more than 64 MiB.
 #
 # $1: seconds the probe may run (default 540); cut off, it keeps what it wrote.
 # $2: `spots` for the same probe with the pushing spots in the observation, so that HER

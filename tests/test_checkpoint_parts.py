@@ -42,10 +42,15 @@ def test_rows_go_out_over_calls_and_come_back_whole(tmp_path, monkeypatch):
     merged, missing = cp.take(str(resume), [str(c) for c in calls])
     assert missing == {} and merged["made"] == manifest["made"]
     assert not (resume / "ckpt.runs.table.old.tgz.part00").exists()
-    groups = cp.carry_groups(str(resume), 0.0045, 7)
+    groups = cp.carry_groups(str(resume), 0.005, 7)
     assert groups[0][0].endswith(cp.MANIFEST) and len(groups) == 3
     assert sorted(os.path.basename(p) for g in groups for p in g) == sorted(os.listdir(resume))
-    # a fresh machine, one staging call per group; unpacking waits for the last part
+    assert [os.path.basename(p) for g in cp.carry_groups(str(resume), 60, 7, "small")
+            for p in g] == [cp.MANIFEST, "ckpt.runs.table.small.tgz.part00",
+                            "ckpt.runs.table.small.tgz.part01"]
+    # a fresh machine, one staging call per group: the manifest and small's two parts, then
+    # two of large's three, then the last; a row none of whose parts came is left out, a row
+    # with some of them refuses the call
     fresh, inbox = tmp_path / "fresh", tmp_path / "inbox"
     for i, group in enumerate(groups):
         carried = tmp_path / f"carried{i}"
@@ -53,9 +58,10 @@ def test_rows_go_out_over_calls_and_come_back_whole(tmp_path, monkeypatch):
         for p in group:
             os.link(p, carried / os.path.basename(p))
         _, missing = cp.stage([str(carried)], str(inbox))
-        if i < len(groups) - 1:
-            assert missing
-            with pytest.raises(cp.PartsError, match="ckpt.runs.table.large.tgz.part02"):
+        if i == 0:
+            assert cp.unpack(str(tmp_path / "scratch"), str(inbox)) == ["runs/table/small"]
+        if i == 1:
+            with pytest.raises(cp.PartsError, match="large: ckpt.runs.table.large.tgz.part02"):
                 cp.unpack(str(fresh), str(inbox))
             assert not fresh.exists()
     assert missing == {}
@@ -102,3 +108,36 @@ def test_an_unchanged_checkpoint_keeps_its_parts_and_a_finished_row_leaves(tmp_p
     (device / "runs" / "table" / "a" / "table_row.json").write_text("{}")
     assert cp.pack(str(device), str(outbox))["rows"] == []
     assert not part.exists()
+
+
+def test_take_keeps_rows_a_session_left_alone_and_drops_the_finished(tmp_path, monkeypatch):
+    """.resume/ across sessions: a later session's manifest lists only the rows it ran; the
+    others stay, a row whose table_row.json came back newer than its checkpoint goes, and a
+    newer snapshot whose parts did not all come back leaves the whole older one in place."""
+    import tarfile
+
+    monkeypatch.setattr(cp, "PART", 2_000)
+    one, resume = tmp_path / "one", tmp_path / "resume"
+    _row(one, "a", 1_000)
+    _row(one, "b", 1_000)
+    _row(one, "c", 3_000)
+    cp.pack(str(one), str(resume))
+    two, call = tmp_path / "two", tmp_path / "call"
+    _row(two, "b", 1_000)                                   # ran on in the later session
+    c_new = _row(two, "c", 3_000)
+    call.mkdir()
+    cp.pack(str(two), str(call))
+    next(call.glob("ckpt.runs.table.c.tgz.part01")).unlink()  # a send call that never came
+    done = two / "runs" / "table" / "b" / "table_row.json"
+    done.write_text("{}")                                   # b then finished
+    with tarfile.open(call / cp.RESULTS, "w:gz") as t:
+        t.add(done, "runs/table/b/table_row.json")
+    merged, missing = cp.take(str(resume), [str(call)])
+    assert [r["row"] for r in merged["rows"]] == ["runs/table/a", "runs/table/c"]
+    assert missing == {}
+    assert not list(resume.glob("ckpt.runs.table.b.*"))
+    fresh = tmp_path / "fresh"
+    cp.unpack(str(fresh), str(resume))
+    assert (fresh / "runs/table/c/checkpoints/last.pkl").read_bytes() != c_new
+    assert (fresh / "runs/table/c/checkpoints/last.pkl").read_bytes() == (
+        one / "runs/table/c/checkpoints/last.pkl").read_bytes()

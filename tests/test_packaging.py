@@ -136,7 +136,7 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
     """The folder a GPU call runs in (benchmarks/gpu_workdir.sh): a fresh benchmarks/, the
     runs/ of the call before on a warm machine (a row whose checkpoint was too large to return
     goes on), and .resume/'s results and checkpoint parts for what is missing, never over a
-    newer file; a row of the manifest without all its parts stops the call before it runs."""
+    newer file; a row of the manifest whose parts were not carried is left out and named."""
     import os
     import tarfile
 
@@ -176,14 +176,15 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
     assert (work / "runs/t/small/checkpoints/last.pkl").read_text() == "small"
     assert (work / "runs/t/done/table_row.json").exists()
     assert not (work / "benchmarks" / "stale.txt").exists()
-    # a fresh machine again, whose .resume/ lacks a part the manifest lists
+    # a fresh machine again, to which .resume/ did not carry a row the manifest lists
     (resume / "ckpt.runs.t.small.tgz.part00").unlink()
     for path in (work, tmp_path / "b.inbox"):
         subprocess.run(["rm", "-rf", str(path)], check=True)
     r = prepare()
-    assert r.returncode != 0
-    assert "runs/t/small: ckpt.runs.t.small.tgz.part00" in r.stderr
-    assert not (work / "runs/t/big/checkpoints/last.pkl").exists()
+    assert r.returncode == 0, r.stderr
+    assert "runs/t/small: its checkpoint was not carried" in r.stdout
+    assert (work / "runs/t/big/checkpoints/last.pkl").read_text() == "returned"
+    assert not (work / "runs/t/small").exists()
 
 
 def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_path):
