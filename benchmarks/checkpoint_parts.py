@@ -104,18 +104,23 @@ def pack(work: str, outbox: str) -> dict:
     old = {r["row"]: r for r in (read_manifest(outbox) or {"rows": []})["rows"]}
     rows = []
     for row, size in unfinished_rows(work):
-        ckpt = os.path.join(work, row, "checkpoints", "last.pkl")
-        mtime = os.path.getmtime(ckpt)
         prev = old.get(row)
-        if prev and prev["mtime"] == mtime and all(
+        if prev and prev["mtime"] == os.path.getmtime(
+                os.path.join(work, row, "checkpoints", "last.pkl")) and all(
                 os.path.exists(os.path.join(outbox, p["file"])) for p in prev["parts"]):
             rows.append(prev)
             continue
-        buf = io.BytesIO()
+        buf, mtime = io.BytesIO(), None
         with tarfile.open(fileobj=buf, mode="w:gz", compresslevel=1) as t:
             for name in ("checkpoints/last.pkl", "config.json"):
-                if os.path.exists(os.path.join(work, row, name)):
-                    t.add(os.path.join(work, row, name), f"{row}/{name}")
+                try:    # one open: the run may replace the file (atomically) meanwhile
+                    f = open(os.path.join(work, row, name), "rb")
+                except FileNotFoundError:
+                    continue
+                with f:
+                    info = t.gettarinfo(arcname=f"{row}/{name}", fileobj=f)
+                    t.addfile(info, f)
+                mtime = info.mtime if mtime is None else mtime
         data, stem = buf.getvalue(), "ckpt." + row.replace(os.sep, ".") + ".tgz.part"
         parts = []
         for i in range(0, len(data), PART):
