@@ -7,7 +7,7 @@ Panda trials' checkpoint is about 190 MB, Table 2's graph rows 235 MB together a
 cheap to call (5-10 s a call past the first), so what does not fit one call goes over several:
 
 - on the GPU machine, every collect (benchmarks/gpu_collect.sh) packs each unfinished row into
-  the outbox ($work.outbox) and returns the manifest and the whole rows that fit, smallest
+  the outbox ($work.outbox) and returns the manifest and the parts that fit, smallest row
   first; `send` in the next calls returns the rest (`python3 benchmarks/checkpoint_parts.py
   send /tmp/b.outbox "$OUT"`, nothing else in the command, on the same warm machine);
 - here, `take` merges what the calls returned into .resume/ (the newest manifest wins; parts it
@@ -146,10 +146,10 @@ def _prune(folder: str, manifest: dict) -> None:
 
 def send(outbox: str, out: str, cap_mb: float, max_files: int, first: bool,
          quiet: bool = False) -> list[str]:
-    """Copies the next whole rows not yet sent (with `first`, from the smallest again, in
-    place of the parts an earlier collect of the call left in `out`), smallest first, up to
-    `cap_mb` and `max_files` parts, then the manifest; unless `quiet`, names the rows left.
-    Returns the rows sent."""
+    """Copies the next parts not yet sent (with `first`, from the smallest row again, in
+    place of the parts an earlier collect of the call left in `out`), smallest row first, up
+    to `cap_mb` and `max_files` parts, then the manifest; unless `quiet`, names the rows with
+    parts left. A row larger than one call returns goes over several. Returns the parts sent."""
     manifest = read_manifest(outbox)
     if manifest is None:
         raise PartsError(f"{outbox} holds no manifest: no collect has packed checkpoints there")
@@ -159,25 +159,26 @@ def send(outbox: str, out: str, cap_mb: float, max_files: int, first: bool,
         for name in os.listdir(out):
             if name.startswith("ckpt."):
                 os.unlink(os.path.join(out, name))
-    total, files, now, left = 0, 0, [], []
+    total, now, left = 0, [], {}
     for r in manifest["rows"]:
-        if r["row"] in sent:
-            continue
-        size = sum(p["bytes"] for p in r["parts"])
-        if total + size <= cap_mb * 1e6 and files + len(r["parts"]) <= max_files:
-            for p in r["parts"]:
+        for p in r["parts"]:
+            key = f"{p['file']}:{p['sha256']}"        # a part of this snapshot, not an older one
+            if key in sent:
+                continue
+            if total + p["bytes"] <= cap_mb * 1e6 and len(now) < max_files:
                 _copy_atomic(os.path.join(outbox, p["file"]), os.path.join(out, p["file"]))
-            total, files = total + size, files + len(r["parts"])
-            now.append(r["row"])
-        else:
-            left.append(f"{r['row']} ({size / 1e6:.0f} MB)")
+                total += p["bytes"]
+                now.append(key)
+            else:
+                left[r["row"]] = left.get(r["row"], 0) + p["bytes"]
     _copy_atomic(os.path.join(outbox, MANIFEST), os.path.join(out, MANIFEST))
     _write_atomic(sent_path, "\n".join(sorted(sent | set(now))).encode())
     if left and not quiet:
-        print(f"=== checkpoints not yet returned: {', '.join(left)}; on this warm machine, call "
-              f"`python3 benchmarks/checkpoint_parts.py send {outbox} \"$OUT\"` for more",
-              file=sys.stderr)
-    return now
+        print("=== checkpoint parts not yet returned: " + ", ".join(
+              f"{row} ({size / 1e6:.0f} MB)" for row, size in left.items())
+              + f"; on this warm machine, call `python3 benchmarks/checkpoint_parts.py send "
+              f"{outbox} \"$OUT\"` for more", file=sys.stderr)
+    return [k.split(":")[0] for k in now]
 
 
 def _locate(manifest: dict, folders: list[str]) -> tuple[dict, dict]:
@@ -377,7 +378,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("pack", help="GPU: the unfinished rows of WORK into OUTBOX")
     p.add_argument("work")
     p.add_argument("outbox")
-    p = sub.add_parser("send", help="GPU: the manifest and the next whole rows into OUT")
+    p = sub.add_parser("send", help="GPU: the manifest and the next parts into OUT")
     p.add_argument("outbox")
     p.add_argument("out")
     p.add_argument("--cap-mb", type=float, default=float(os.environ.get("CHECKPOINT_MB", 60)))

@@ -24,7 +24,7 @@ collect() {
         echo "=== results.tgz is over 16 MB: the device will not return it" >&2
     fi
     # The unfinished rows' checkpoints (benchmarks/checkpoint_parts.py): each row packed into
-    # parts in $work.outbox, and the whole rows that fit CHECKPOINT_MB (default 60 of the 64
+    # parts in $work.outbox, and the parts that fit CHECKPOINT_MB (default 60 of the 64
     # MiB a call returns) into $out, smallest first, with the manifest of every row's parts.
     # Session 41's four Table 2 rows were 231 MB together, QRM's 318 MB raw of it; the rest
     # comes back through `checkpoint_parts send` in the next calls on the same warm machine,

@@ -10,7 +10,7 @@
 # under `timeout` with what is left of GPU_DEADLINE seconds (default 570), so one cut off keeps
 # what came before, and a call the device itself cuts off returns the last minute's archives.
 # Checkpoints of table rows still running go to $OUT as one archive per row in parts of 15 MB
-# (the device returns files of at most 16 MiB) with a manifest, whole rows smallest first up to
+# (the device returns files of at most 16 MiB) with a manifest, smallest row first up to
 # CHECKPOINT_MB, the rest through further calls on the same warm machine
 # (benchmarks/checkpoint_parts.py says how); merge every call's returned folder into .resume/
 # (ignored; name it in carry) with `python -m benchmarks.checkpoint_parts take .resume DIR...`

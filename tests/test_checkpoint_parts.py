@@ -28,13 +28,19 @@ def test_rows_go_out_over_calls_and_come_back_whole(tmp_path, monkeypatch):
     manifest = cp.pack(str(device), str(outbox))
     assert [(r["row"], len(r["parts"])) for r in manifest["rows"]] == [
         ("runs/table/small", 2), ("runs/table/large", 3)]
-    # the call's own collect: what fits 4.5 kB, then the next call on the warm machine
-    calls = [tmp_path / "call1", tmp_path / "call2"]
+    # the call's own collect, then the next calls on the warm machine, each returning at most
+    # 4.5 kB: large (5.4 kB) goes over two of them
+    calls = [tmp_path / f"call{i}" for i in range(3)]
     for c in calls:
         c.mkdir()
-    assert cp.send(str(outbox), str(calls[0]), 0.0045, 6, first=True) == ["runs/table/small"]
-    assert cp.send(str(outbox), str(calls[1]), 60, 6, first=False) == ["runs/table/large"]
-    assert not list(calls[1].glob("ckpt.runs.table.small*"))
+    (calls[0] / "ckpt.runs.table.gone.tgz.part00").write_bytes(b"an earlier collect's")
+    assert cp.send(str(outbox), str(calls[0]), 0.0045, 6, first=True) == [
+        "ckpt.runs.table.small.tgz.part00", "ckpt.runs.table.small.tgz.part01"]
+    assert not (calls[0] / "ckpt.runs.table.gone.tgz.part00").exists()
+    assert cp.send(str(outbox), str(calls[1]), 0.0045, 6, first=False) == [
+        "ckpt.runs.table.large.tgz.part00", "ckpt.runs.table.large.tgz.part01"]
+    assert cp.send(str(outbox), str(calls[2]), 0.0045, 6, first=False) == [
+        "ckpt.runs.table.large.tgz.part02"]
     # here: merged into .resume/, where a part of an older snapshot goes
     resume = tmp_path / "resume"
     resume.mkdir()

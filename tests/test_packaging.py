@@ -86,8 +86,8 @@ def test_gpu_run_refuses_a_missing_or_stale_package_wheel(tmp_path):
 def test_gpu_collect_returns_the_checkpoints_that_fit_smallest_first(tmp_path):
     """What a GPU call returns (benchmarks/gpu_collect.sh): every new result file and a run's
     summary and metrics, never its checkpoint, in results.tgz; the unfinished rows' checkpoints
-    packed in the outbox, the manifest and, smallest first, the whole rows that fit
-    CHECKPOINT_MB, and the last collect names each row left out; a finished row's checkpoint
+    packed in the outbox, the manifest and, smallest row first, the parts that fit
+    CHECKPOINT_MB, and the last collect names each row with parts left; a finished row's checkpoint
     (older than its table_row.json: .resume/ restored it on a warm machine) neither comes back
     nor takes room."""
     import json
