@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# bench_panda's rows on the arm with the settings every converged arm probe used (docs/PANDA.md,
-# "bench_panda's LSTS row with the spots"): the helper spec, the push start, the gripper blocked
-# closed, the pushing spots in the observation, 64 envs, 320 batches of 256, targets every 40
-# gradient steps, 8 greedy envs; a budget of 4e6 by default and DiRL's edge budget 2e6 for every
-# row, so that rows of several calls, seeds and sessions gather into one table or pool
+# bench_panda's rows on the arm, one at a time, with the settings every converged arm probe used
+# (benchmarks/bench_panda.py's SETTINGS since session 43; docs/PANDA.md, "bench_panda's LSTS row
+# with the spots"): the helper spec, the push start, the gripper blocked closed, the pushing
+# spots in the observation, 64 envs, 320 batches of 256, targets every 40 gradient steps, 8
+# greedy envs; bench_panda's budget of 4e6 by default and DiRL's edge budget 2e6 for every row,
+# so that rows of several calls, seeds and sessions gather into one table (`python -m
+# benchmarks.bench_panda --reuse --out runs/<name>` with the row's mode options) or pool
 # (`python -m benchmarks.pool_rows`); on an H100 (`kind` nvidia-h100-x1), the first row's card,
 # since a table and a pool refuse rows of different devices. One row per call chain, alone on
 # the GPU:
@@ -13,22 +15,22 @@
 #
 # $1: reset mode, chain (the paper's) or reached (DiRL's: an edge's episodes start from stored
 #     states that reached its source node, so `p2`'s do not first walk the three edges before
-#     it; 1024 of them per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs);
+#     it; the last 1024 per node, lsts_jax/episodes.py); $2: the row (lsts, dirl_c, lfs);
 #     $3: --seed (default 0); $4: trials (default 2); $5: the budget per trial (default 4e6;
 #     another adds _budget<it> to the name).
-# The row runs under runs/bench_panda_helper_spots[_reached_b1024]_rows[_seedN]/<row>/, whence
-# gpu_run.sh returns its summary and metrics, and its checkpoint where it fits (two trials' at
-# 1.76e6 interactions was 54 MB, five trials' is larger); the same command resumes it, on a
-# warm machine from the runs/ the call before left there (carry .whl/pkg alone: its /tmp/site
-# holds the rest; benchmarks/gpu_workdir.sh), else from .resume/. Console output goes to the
-# .log beside benchmarks/results/<that name>.
+# The row runs under runs/bench_panda[_reached]_rows[_seedN][_budgetB]/<row>/, whence
+# gpu_run.sh returns its summary and metrics, and its checkpoint in parts (two trials' at
+# 1.76e6 interactions was 54 MB, five trials' about 190 MB at 4e6: benchmarks/checkpoint_parts.py);
+# the same command resumes it, on a warm machine from the runs/ the call before left there
+# (carry .whl/pkg alone: its /tmp/site holds the rest; benchmarks/gpu_workdir.sh), else from
+# .resume/. Console output goes to the .log beside benchmarks/results/<that name>.
 set -u
+# Named apart from sessions 41-42's rows (bench_panda_helper_spots[_reached]_rows), which ran
+# the same settings as options of the command line, so their keys differ, and reached mode's
+# with the ring of 64 states per node it then had.
 case "${1:-}" in
-    chain) mode=() name=bench_panda_helper_spots_rows ;;
-    # the ring of 1024 states per node named, so that the rows differ in key and name from
-    # session 42's bench_panda_helper_spots_reached_rows, run with the ring of 64 it replaced
-    reached) mode=(--reset-mode reached --reached-buffer 1024)
-             name=bench_panda_helper_spots_reached_b1024_rows ;;
+    chain) mode=() name=bench_panda_rows ;;
+    reached) mode=(--reset-mode reached) name=bench_panda_reached_rows ;;
     *) echo "bench_panda_spots.sh: the reset mode must be chain or reached, got '${1:-}'" >&2
        exit 2 ;;
 esac
@@ -53,9 +55,6 @@ seeding=()
 [ "$seed" = 0 ] || { name=${name}_seed$seed; seeding=(--seed "$seed"); }
 mkdir -p benchmarks/results
 python3 -m benchmarks.bench_panda --methods "$2" --trials "$trials" --budget "$budget" \
-    --edge-budget 2e6 --reuse --rows-only --out "runs/$name" "${seeding[@]}" "${mode[@]}" \
-    --spec 'achieve near1 ; achieve p1 ; achieve near2 ; achieve p2' \
-    --domain-options start=push,gripper=closed,spots=true --num-envs 64 --her-batches 320 \
-    --her-batch-size 256 --her-target-every 40 --her-greedy-envs 8 --eval-episodes 64 \
+    --reuse --rows-only --out "runs/$name" "${seeding[@]}" "${mode[@]}" \
     2>&1 | tee -a "benchmarks/results/$name.log"
 exit "${PIPESTATUS[0]}"

@@ -37,7 +37,7 @@ SETTINGS = ("--spec", "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2",
 
 PLANAR_PUSH = dataclasses.replace(
     PANDA, name="bench_planar_push", domain="planar_push",
-    rows={name: (m, (*options, *SETTINGS)) for name, (m, options) in PANDA.rows.items()},
+    rows={name: (m, SETTINGS) for name, (m, _) in PANDA.rows.items()},  # not the arm's own
     full=(5, 2.5e6, 5e5), title="Planar push (Panda surrogate)", threshold=0.5,
     paper_note="no paper numbers: the surrogate is this project's (the paper's Panda figure: "
                "LSTS reaches its threshold 5e5 interactions before DiRL^c).")

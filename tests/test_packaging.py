@@ -188,11 +188,10 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
 
 
 def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_path):
-    """benchmarks/bench_panda_spots.sh (the arm's table rows over several GPU calls): every row
-    gets the same options, so that rows of other calls and seeds gather into one table; seed
-    0 passes no --seed (the first LSTS row ran without), `reached` adds the reset mode and its
-    ring size; a bad
-    argument exits 2 with one sentence before anything runs."""
+    """benchmarks/bench_panda_spots.sh (the arm's table rows over several GPU calls): each row
+    one call of bench_panda with its fixed settings (the table's own, so that rows of other
+    calls and seeds gather into one table) and no others; seed 0 passes no --seed, `reached`
+    adds the reset mode; a bad argument exits 2 with one sentence before anything runs."""
     stand_in = tmp_path / "bin" / "python3"
     stand_in.parent.mkdir()
     stand_in.write_text('#!/bin/bash\necho "python3 $*"\n')
@@ -205,19 +204,16 @@ def test_bench_panda_spots_runs_one_fixed_row_or_refuses_in_one_sentence(tmp_pat
 
     first = script("chain", "lsts")
     assert first.returncode == 0
-    assert "--seed" not in first.stdout and "reset-mode" not in first.stdout
-    assert "--out runs/bench_panda_helper_spots_rows --spec" in first.stdout
+    assert first.stdout.strip() == ("python3 -m benchmarks.bench_panda --methods lsts --trials 2 "
+                                    "--budget 4e6 --reuse --rows-only --out runs/bench_panda_rows")
     later = script("reached", "dirl_c", "1", "3")
     assert later.returncode == 0
-    for part in ("--methods dirl_c --trials 3 --budget 4e6 --edge-budget 2e6",
-                 "--out runs/bench_panda_helper_spots_reached_b1024_rows_seed1 --seed 1",
-                 "--reset-mode reached --reached-buffer 1024", "spots=true",
-                 "--her-greedy-envs 8"):
-        assert part in later.stdout, part
-    assert first.stdout.split("--spec")[1] == later.stdout.split("--spec")[1]
+    assert later.stdout.strip().endswith(
+        "--methods dirl_c --trials 3 --budget 4e6 --reuse --rows-only "
+        "--out runs/bench_panda_reached_rows_seed1 --seed 1 --reset-mode reached")
     longer = script("chain", "lsts", "0", "2", "6e6")
     assert "--budget 6e6" in longer.stdout
-    assert "--out runs/bench_panda_helper_spots_rows_budget6e6 " in longer.stdout
+    assert "--out runs/bench_panda_rows_budget6e6" in longer.stdout
     for bad in (("teleport", "lsts"), ("chain", "qrm"), ("chain", "lsts", "x"),
                 ("chain", "lsts", "0", "2", "lots")):
         r = script(*bad)

@@ -13,6 +13,7 @@ from scipy import stats
 from benchmarks import paper_table, pool_rows
 from benchmarks.paper_table import Table
 from lsts_jax import runio
+from lsts_jax.config import parse_config
 from lsts_jax.trainer import Run
 
 TINY = Table(name="tiny", domain="gridworld",
@@ -247,3 +248,25 @@ def test_pooling_refuses_what_is_not_one_experiment(built, seed1, tmp_path, monk
     with pytest.raises(SystemExit, match=message):
         pool_rows.main([str(root / "runs"), str(other), "--name", "bad"])
     assert not (tmp_path / "results").exists()
+
+
+def test_bench_panda_rows_run_the_settings_the_arm_learnt_under():
+    """`make bench-panda` runs the three rows with the settings of every converged arm probe
+    (docs/PANDA.md), not the paper's spec at HER's defaults, under which the arm learnt nothing;
+    options given after them (the paper's spec) still win; the planar surrogate keeps its own."""
+    from benchmarks.bench_panda import PANDA
+    from benchmarks.bench_planar_push import PLANAR_PUSH
+
+    assert set(PANDA.rows) == {"lsts", "dirl_c", "lfs"} and PANDA.full == (5, 4e6, 2e6)
+    for method, options in PANDA.rows.values():
+        cfg, _ = parse_config(["--domain", "panda", "--method", method, *options])
+        assert cfg.spec == "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2"
+        assert cfg.domain_options == "start=push,gripper=closed,spots=true"
+        assert (cfg.num_envs, cfg.her_batches, cfg.her_batch_size, cfg.her_target_every,
+                cfg.her_greedy_envs, cfg.eval_episodes) == (64, 320, 256, 40, 8, 64)
+    paper, _ = parse_config(["--domain", "panda", *PANDA.rows["lsts"][1],
+                             "--spec", "achieve p1 ; achieve p2"])
+    assert paper.spec == "achieve p1 ; achieve p2"
+    for method, options in PLANAR_PUSH.rows.values():
+        cfg, _ = parse_config(["--domain", "planar_push", "--method", method, *options])
+        assert (cfg.num_envs, cfg.her_greedy_envs, cfg.domain_options) == (8, 0, "")
