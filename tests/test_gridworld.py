@@ -164,7 +164,8 @@ def test_jit_and_vmap_agree_with_the_unbatched_step(nine):
     keys = jax.random.split(jax.random.key(3), len(cases))
     stack = jax.tree.map(lambda *xs: np.stack(xs), *states)
     actions = np.array([a for _, a in cases])
-    batched = jax.device_get(jax.jit(jax.vmap(env.step, (0, 0, 0, None)))(keys, stack, actions, params))
+    step = jax.jit(jax.vmap(env.step, (0, 0, 0, None)))
+    batched = jax.device_get(step(keys, stack, actions, params))
     for i, s in enumerate(states):
         one = jax.device_get(env.step(keys[i], s, int(actions[i]), params))
         assert jax.tree.all(jax.tree.map(lambda b, o: np.array_equal(b[i], o), batched, one))
@@ -190,7 +191,8 @@ def test_egocentric_view(nine):
     assert env != nine[0]
     obs = jax.jit(env.get_obs)
     view = obs(start(nine, 1, 7, UP), params)["image"]
-    assert view.shape == (5, 5, 3) and env.observation_space(params).spaces["image"].shape == (5, 5, 3)
+    assert view.shape == (5, 5, 3)
+    assert env.observation_space(params).spaces["image"].shape == (5, 5, 3)
     assert view[4, 2, 0] == O.EMPTY  # the agent's own cell: bottom centre
     assert view[3, 2, 0] == O.EMPTY and view[:, 1, 0].tolist() == [O.WALL] * 5  # wall x=0
     assert view[:, 0, 0].tolist() == [O.WALL] * 5  # outside the map reads as wall
@@ -244,7 +246,8 @@ def test_search_and_rescue_objects_and_actions():
 @pytest.mark.parametrize("text, message", [
     ("#####\n#...#\n#####\n", "no agent"),
     ("#####\n#A.X#\n#####\n", "unknown map character 'X' at row 1, column 3"),
-    ("#####\n#A..#\n####\n", "ragged map: row 2 has 4 cells but row 0 has 5 (first difference at row 2, column 4)"),
+    ("#####\n#A..#\n####\n",
+     "ragged map: row 2 has 4 cells but row 0 has 5 (first difference at row 2, column 4)"),
     ("#####\n#AD.#\n#####\n\nD@2,1 state=locked colour=red\n",
      "locked red door at row 1, column 2 cannot be opened: the map has no red key"),
     ("#####\n#AD.#\n#K..#\n#####\n\nD@2,1 state=locked colour=red\n",
@@ -264,8 +267,8 @@ def test_bad_maps_name_the_place(text, message):
 
 def test_map_attributes_and_fitting_params(nine):
     env, _ = nine
-    spec = parse_map("#####\n#A.K#\n#.D.#\n#####\n\nK colour=red name=k\nD@2,2 colour=red state=locked\n"
-                     "A@1,1 dir=left carry=key carry_colour=blue\n")
+    spec = parse_map("#####\n#A.K#\n#.D.#\n#####\n\nK colour=red name=k\n"
+                     "D@2,2 colour=red state=locked\nA@1,1 dir=left carry=key carry_colour=blue\n")
     assert spec.grid[1, 3].tolist() == [O.KEY, O.COLOUR_CODES["red"], 0, 1] and spec.names == ("k",)
     assert spec.start_dir == LEFTWARD and spec.start_carry == (O.KEY, O.COLOUR_CODES["blue"], 0)
     with pytest.raises(MapError, match="does not fit this env"):

@@ -351,8 +351,8 @@ def test_predicates_on_constructed_states(env, reset):
     cube2, goal2 = ee + [0.0, 0.3, 0.0], ee + [0.06, 0.3, 0.0]
     state = _placed(env, reset, [cube1, cube2], [goal1, goal2])
     assert np.asarray(env.labels(state)).tolist() == [True, False, True, False]
-    np.testing.assert_allclose(env.label_values(state), [0.01, -0.01, 0.05, 0.05 - np.hypot(0.05, 0.3)],
-                               atol=1e-5)
+    np.testing.assert_allclose(env.label_values(state),
+                               [0.01, -0.01, 0.05, 0.05 - np.hypot(0.05, 0.3)], atol=1e-5)
     # Behind is relative to the push direction: the same spot with the goal on the other side
     # is in front of the cube, 10 cm from the new pushing spot.
     state = _placed(env, reset, [cube1, cube2], [ee, goal2])
@@ -440,7 +440,8 @@ def test_render_frames_or_a_clear_message(tmp_path):
             "lay = env.layout  # two home states, built on the host (no compile)\n"
             "home = EEFrame(lay.home_pos, lay.home_rot, lay.home_jacp, lay.home_jacr)\n"
             "states = jax.tree.map(lambda x: np.stack([x, x]), PandaState(\n"
-            "    time=0, qpos=lay.home_qpos, qvel=np.zeros(21), goals=np.full((2, 3), 0.5), ee=home))\n"
+            "    time=0, qpos=lay.home_qpos, qvel=np.zeros(21), goals=np.full((2, 3), 0.5),\n"
+            "    ee=home))\n"
             "try:\n"
             "    frames = render_frames(env, states, height=48, width=64)\n"
             "except RenderUnavailable as e:\n"

@@ -30,6 +30,12 @@ def state(ee, cubes, goals):
                          cube_vel=jnp.zeros((2, 2)), goals=jnp.asarray(goals, jnp.float32))
 
 
+def resets(seed, env=ENV, params=PARAMS, n=256):
+    """(obs, states) of n resets from PRNGKey(seed)'s split."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), n)
+    return jax.vmap(lambda k: env.reset_env(k, params))(keys)
+
+
 def run(s, action, steps):
     for _ in range(steps):
         _, s, _, _, _ = STEP(s, jnp.asarray(action, jnp.float32))
@@ -37,19 +43,21 @@ def run(s, action, steps):
 
 
 def test_reset_draws_panda_push_layouts():
-    obs, s = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(3), 256))
+    obs, s = resets(3)
     points = np.concatenate([np.asarray(s.cubes), np.asarray(s.goals)], 1)
     assert ((points >= layout.REGION_LOW - 1e-6) & (points <= layout.REGION_HIGH + 1e-6)).all()
     gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.eye(4)
     assert (gaps >= layout.MIN_GAP - 1e-6).all()
-    assert (np.linalg.norm(np.asarray(s.cubes) - P.START_XY, axis=-1) >= layout.CLEARANCE - 1e-6).all()
+    clearance = np.linalg.norm(np.asarray(s.cubes) - P.START_XY, axis=-1)
+    assert (clearance >= layout.CLEARANCE - 1e-6).all()
     np.testing.assert_allclose(np.asarray(s.ee), np.broadcast_to(P.START_XY, (256, 2)), atol=1e-6)
-    # no cube at its goal (near_i may hold: the cube can start behind itself, as in Panda's push start)
+    # no cube at its goal (near_i may hold: the cube can start behind itself, as in Panda's push
+    # start)
     assert not np.asarray(jax.vmap(lambda x: ENV.labels(x, PARAMS))(s))[:, :2].any()
     assert obs.shape == (256, P.OBS_DIM)
     np.testing.assert_array_equal(obs[:, P.ACHIEVED_GOAL], np.asarray(s.cubes).reshape(256, 4))
     np.testing.assert_array_equal(obs[:, P.DESIRED_GOAL], np.asarray(s.goals).reshape(256, 4))
-    again, _ = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(3), 256))
+    again, _ = resets(3)
     np.testing.assert_array_equal(obs, again)
 
 
@@ -60,8 +68,8 @@ def test_a_push_along_the_line_carries_the_cube_to_its_goal():
     for step in range(1, 6):
         s = run(s, [1.0, 0.0], 1)
         ee, cubes = np.asarray(s.ee), np.asarray(s.cubes)
-        np.testing.assert_allclose(np.linalg.norm(cubes[0] - ee), P.PUSHER_RADIUS + layout.CUBE_HALF,
-                                   atol=1e-5)
+        np.testing.assert_allclose(np.linalg.norm(cubes[0] - ee),
+                                   P.PUSHER_RADIUS + layout.CUBE_HALF, atol=1e-5)
         np.testing.assert_allclose(cubes[0, 1], 0.0, atol=1e-6)
         np.testing.assert_allclose(cubes[1], [0.6, 0.15], atol=1e-7)
     np.testing.assert_allclose(np.asarray(s.ee), [0.70, 0.0], atol=1e-6)
@@ -186,7 +194,7 @@ def test_a_run_with_spots_relabels_every_edge_of_the_helper_spec(tmp_path):
 
 def test_the_touch_layout_puts_cube_1_in_front_of_the_pusher():
     env, params = P.make(layout="touch")
-    _, s = jax.vmap(lambda k: env.reset_env(k, params))(jax.random.split(jax.random.PRNGKey(4), 256))
+    _, s = resets(4, env, params)
     cubes, goals = np.asarray(s.cubes), np.asarray(s.goals)
     front = cubes[:, 0] - P.START_XY
     np.testing.assert_allclose(np.linalg.norm(front, axis=-1), P.TOUCH_GAP, atol=1e-6)
@@ -196,7 +204,7 @@ def test_the_touch_layout_puts_cube_1_in_front_of_the_pusher():
     assert ((far >= P.TOUCH_GOAL[0] - 1e-6) & (far <= P.TOUCH_GOAL[1] + 1e-6)).all()
     turn = np.arccos(np.clip(np.sum(beyond * front, -1) / (far * P.TOUCH_GAP), -1, 1))
     assert (turn <= P.TOUCH_TURN + 1e-4).all()
-    _, region = jax.vmap(lambda k: ENV.reset_env(k, PARAMS))(jax.random.split(jax.random.PRNGKey(4), 256))
+    _, region = resets(4)
     np.testing.assert_array_equal(cubes[:, 1], np.asarray(region.cubes)[:, 1])  # cube 2 as drawn
     moved = run(jax.tree.map(lambda x: x[0], s), np.asarray(front[0]) / P.TOUCH_GAP, 1)
     assert np.linalg.norm(np.asarray(moved.cubes)[0] - cubes[0, 0]) > 0.04  # one move pushes it

@@ -34,7 +34,8 @@ def _specs(any_order: bool):
             st.lists(sub, min_size=2, max_size=3).map(lambda xs: Either(tuple(xs))),
         ]
         if any_order:
-            options.append(st.lists(sub, min_size=2, max_size=3).map(lambda xs: AnyOrder(tuple(xs))))
+            options.append(st.lists(sub, min_size=2, max_size=3)
+                           .map(lambda xs: AnyOrder(tuple(xs))))
         return st.one_of(*options)
     return st.recursive(preds.map(Achieve), extend, max_leaves=5)
 
