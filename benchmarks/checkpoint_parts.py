@@ -110,17 +110,18 @@ def pack(work: str, outbox: str) -> dict:
                 os.path.exists(os.path.join(outbox, p["file"])) for p in prev["parts"]):
             rows.append(prev)
             continue
-        buf, mtime = io.BytesIO(), None
-        with tarfile.open(fileobj=buf, mode="w:gz", compresslevel=1) as t:
-            for name in ("checkpoints/last.pkl", "config.json"):
-                try:    # one open: the run may replace the file (atomically) meanwhile
-                    f = open(os.path.join(work, row, name), "rb")
-                except FileNotFoundError:
-                    continue
-                with f:
-                    info = t.gettarinfo(arcname=f"{row}/{name}", fileobj=f)
-                    t.addfile(info, f)
-                mtime = info.mtime if mtime is None else mtime
+        try:    # one open: the run may replace the file (atomically) or finish meanwhile
+            ckpt = open(os.path.join(work, row, "checkpoints", "last.pkl"), "rb")
+        except FileNotFoundError:
+            continue
+        buf = io.BytesIO()
+        with ckpt, tarfile.open(fileobj=buf, mode="w:gz", compresslevel=1) as t:
+            info = t.gettarinfo(arcname=f"{row}/checkpoints/last.pkl", fileobj=ckpt)
+            t.addfile(info, ckpt)
+            mtime = info.mtime
+            config = os.path.join(work, row, "config.json")
+            if os.path.exists(config):
+                t.add(config, f"{row}/config.json")
         data, stem = buf.getvalue(), "ckpt." + row.replace(os.sep, ".") + ".tgz.part"
         parts = []
         for i in range(0, len(data), PART):
