@@ -9,8 +9,9 @@
 # missing or newer there: results.tgz through tar's --keep-newer-files, the rows' checkpoint
 # parts through checkpoint_parts.py (never over a newer checkpoint). The parts may be more than
 # one call carries: each call's .resume/ goes into $inbox (kept while the machine is warm) by
-# `stage_parts`, and only a call that runs commands unpacks them, refusing while a row of the
-# manifest lacks a part. On a fresh machine runs/ starts empty and .resume/ alone resumes rows.
+# `stage_parts`, and only a call that runs commands unpacks them: every row carried whole,
+# naming a row not carried at all, refusing while a row has only some of its parts. On a fresh
+# machine runs/ starts empty and .resume/ alone resumes rows.
 work=${work:-/tmp/b}
 resume=${resume:-.resume}
 inbox=${inbox:-$work.inbox}
