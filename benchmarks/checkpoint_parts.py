@@ -31,7 +31,6 @@ import hashlib
 import io
 import json
 import os
-import shutil
 import sys
 import tarfile
 import tempfile
@@ -48,6 +47,7 @@ class PartsError(Exception):
 
 
 def _write_atomic(path: str, data: bytes) -> None:
+    """A file that a call cut off mid-way never leaves half-written under its name."""
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path) or ".", prefix=".tmp-")
     with os.fdopen(fd, "wb") as f:
         f.write(data)
@@ -55,11 +55,12 @@ def _write_atomic(path: str, data: bytes) -> None:
 
 
 def _copy_atomic(src: str, dest: str) -> None:
-    """A copy that a call cut off mid-way never leaves half-written under its name."""
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(dest) or ".", prefix=".tmp-")
-    os.close(fd)
-    shutil.copy2(src, tmp)
-    os.replace(tmp, dest)
+    with open(src, "rb") as f:
+        _write_atomic(dest, f.read())
+
+
+def _write_manifest(folder: str, manifest: dict) -> None:
+    _write_atomic(os.path.join(folder, MANIFEST), json.dumps(manifest, indent=1).encode())
 
 
 def _sha(path: str) -> str:
@@ -132,7 +133,7 @@ def pack(work: str, outbox: str) -> dict:
                           "sha256": hashlib.sha256(piece).hexdigest()})
         rows.append({"row": row, "checkpoint_bytes": size, "mtime": mtime, "parts": parts})
     manifest = {"made": time.time(), "rows": rows}
-    _write_atomic(os.path.join(outbox, MANIFEST), json.dumps(manifest, indent=1).encode())
+    _write_manifest(outbox, manifest)
     _prune(outbox, manifest)
     return manifest
 
@@ -221,13 +222,13 @@ def _merged_manifest(folders: list[str]) -> dict | None:
 
 def _gather(manifest: dict, sources: list[str], dest: str) -> dict:
     """The manifest and the parts it lists from `sources` into `dest`; returns the rows still
-    missing parts there."""
-    _write_atomic(os.path.join(dest, MANIFEST), json.dumps(manifest, indent=1).encode())
-    found, _ = _locate(manifest, [*sources, dest])
+    missing parts there (those whole in neither)."""
+    _write_manifest(dest, manifest)
+    found, missing = _locate(manifest, [*sources, dest])
     for name, path in found.items():
         if os.path.abspath(os.path.dirname(path)) != os.path.abspath(dest):
             _copy_atomic(path, os.path.join(dest, name))
-    return _locate(manifest, [dest])[1]
+    return missing
 
 
 def stage(sources: list[str], inbox: str) -> tuple[dict | None, dict]:
@@ -333,7 +334,7 @@ def drop(folder: str, rows: list[str]) -> None:
     if unknown:
         raise PartsError(f"{folder}'s manifest lists no row {', '.join(unknown)}")
     manifest["rows"] = [r for r in manifest["rows"] if r["row"] not in rows]
-    _write_atomic(os.path.join(folder, MANIFEST), json.dumps(manifest, indent=1).encode())
+    _write_manifest(folder, manifest)
     _prune(folder, manifest)
 
 

@@ -179,7 +179,7 @@ def test_gpu_workdir_keeps_a_warm_machine_s_runs_and_adds_what_resume_lacks(tmp_
     # a fresh machine again, to which .resume/ did not carry a row the manifest lists
     (resume / "ckpt.runs.t.small.tgz.part00").unlink()
     for path in (work, tmp_path / "b.inbox"):
-        subprocess.run(["rm", "-rf", str(path)], check=True)
+        shutil.rmtree(path)
     r = prepare()
     assert r.returncode == 0, r.stderr
     assert "runs/t/small: its checkpoint was not carried" in r.stdout
