@@ -39,7 +39,8 @@ def _rows(run: Run, sizes) -> list[dict]:
     carry, plans = jax.device_get(run.carry), jax.device_get(run._plans())
 
     def chunk(n):
-        take = lambda tree: jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n]), tree)  # noqa: E731
+        def take(tree):
+            return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[:n]), tree)
         return jax.device_get(run._chunk(True, run._sharding(n))(take(carry), take(plans))[0])
 
     full = jax.tree.leaves(chunk(run.cfg.trials))

@@ -127,7 +127,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-xminigrid", action="store_true", help="measure ours only")
-    ap.add_argument("--out", type=Path, help="JSON path (default results/env_throughput_<device>.json)")
+    ap.add_argument("--out", type=Path,
+                    help="JSON path (default results/env_throughput_<device>.json)")
     args = ap.parse_args(argv)
     if args.repeats < 3:
         ap.error("--repeats must be at least 3 (the median of fewer is not worth reporting)")
@@ -144,9 +145,10 @@ def main(argv=None):
         ratio = None if xmg is None else ours["steps_per_s"] / xmg["steps_per_s"]
         rows.append({"batch": n, "steps_per_repeat": steps, "ours": ours, "xminigrid": xmg,
                      "ratio": ratio})
-        print(f"batch {n}: ours {ours['steps_per_s']:,.0f} steps/s"
-              + ("" if xmg is None else f", xminigrid {xmg['steps_per_s']:,.0f}, ratio {ratio:.2f}"),
-              file=sys.stderr, flush=True)
+        theirs = "" if xmg is None else \
+            f", xminigrid {xmg['steps_per_s']:,.0f}, ratio {ratio:.2f}"
+        print(f"batch {n}: ours {ours['steps_per_s']:,.0f} steps/s{theirs}", file=sys.stderr,
+              flush=True)
 
     payload = {
         "benchmark": "env_throughput",

@@ -28,7 +28,8 @@ if ! ls .whl/pkg/*.whl >/dev/null 2>&1; then
     exit 1
 fi
 if [ "$(cat .whl/pkg/SOURCE 2>/dev/null)" != "$(bash "$(dirname "$0")/source_hash.sh")" ]; then
-    echo "gpu_run.sh: .whl/pkg was built from other sources than this tree's: run make gpu-wheels" >&2
+    echo "gpu_run.sh: .whl/pkg was built from other sources than this tree's:" \
+         "run make gpu-wheels" >&2
     exit 1
 fi
 # A warm machine may still hold an earlier call's install (its /tmp is kept while it is held):
@@ -87,5 +88,7 @@ for cmd in "$@"; do
 done
 # how large the compilation cache grew: whether carrying it to a later session's cold first
 # call (minutes of compiles for eight rows in session 37) would fit the 64 MiB a call carries
-echo "=== compilation cache: $(du -sm /tmp/jax-cache 2>/dev/null | cut -f1) MB in $(find /tmp/jax-cache -type f 2>/dev/null | wc -l) files"
+cache_mb=$(du -sm /tmp/jax-cache 2>/dev/null | cut -f1)
+cache_files=$(find /tmp/jax-cache -type f 2>/dev/null | wc -l)
+echo "=== compilation cache: $cache_mb MB in $cache_files files"
 exit $status
