@@ -1,6 +1,7 @@
 """Run configuration: one flat dataclass; every field is a CLI flag and may come from a file.
 
-`parse_config(argv)` reads `--config FILE` (YAML or JSON) first, then the flags, which win.
+`parse_config(argv)` reads `--preset NAME` (lsts_jax/presets.py) first, then `--config FILE`
+(YAML or JSON), then the flags, each overriding what came before.
 Unknown options and bad values raise ConfigError with one sentence naming the option; the CLI
 prints it and exits 2. Defaults say where they come from (paper, authors' code, or here).
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field, fields
 from typing import get_type_hints
 
 from .episodes import EDGE_POLICIES, EDGE_REWARDS, REACHED_BUFFER, RESET_MODES
+from .presets import PRESETS, preset
 from .spec import ANY_ORDER_FORMS
 from .student.her import HERConfig
 from .student.ppo import PPOConfig
@@ -360,6 +362,9 @@ class _Parser(argparse.ArgumentParser):
 def build_parser(prog: str) -> argparse.ArgumentParser:
     ap = _Parser(prog=prog, description="Train LSTS or a baseline on a domain.",
                  argument_default=argparse.SUPPRESS)
+    ap.add_argument("--preset", help="named options under which a domain's task was learnt "
+                    f"({', '.join(PRESETS)}; lsts_jax/presets.py); --config and flags "
+                    "override them")
     ap.add_argument("--config", help="YAML or JSON file of options (flags override it)")
     ap.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its checkpoint")
     for f in fields(RunConfig):
@@ -374,7 +379,11 @@ def parse_config(argv, prog: str = "python -m lsts_jax.run") -> tuple[RunConfig,
     """(config, resume dir or None) from command-line arguments."""
     args = vars(build_parser(prog).parse_args(argv))
     resume = args.pop("resume", None)
-    values = load_file(args.pop("config")) if "config" in args else {}
+    try:
+        values = preset(args.pop("preset")) if "preset" in args else {}
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    values.update(load_file(args.pop("config")) if "config" in args else {})
     values.update(args)
     conf = RunConfig(**{k: _convert(k, v) for k, v in values.items()})
     return conf.validate(), resume

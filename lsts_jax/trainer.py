@@ -75,6 +75,8 @@ class Run:
         self.domain = make_domain(cfg.domain, **cfg.domain_kwargs())
         if "cpu_warning" in self.domain.notes and jax.default_backend() == "cpu":
             print(self.domain.notes["cpu_warning"], file=sys.stderr)
+        if not cfg.spec and "default_spec_note" in self.domain.notes:
+            print(self.domain.notes["default_spec_note"], file=sys.stderr)
         self.compiled = compile_spec(cfg.spec or self.domain.spec, self.domain.predicates,
                                      cfg.any_order)
         method = METHODS[cfg.method]

@@ -267,6 +267,12 @@ def test_bench_panda_rows_run_the_settings_the_arm_learnt_under():
     paper, _ = parse_config(["--domain", "panda", *PANDA.rows["lsts"][1],
                              "--spec", "achieve p1 ; achieve p2"])
     assert paper.spec == "achieve p1 ; achieve p2"
+    # a reached-mode row runs what `--preset panda` runs, but for the budgets the table sets
+    _, budget, edge_budget = PANDA.full
+    sizes = ["--budget", str(budget), "--edge-budget", str(edge_budget)]
+    row, _ = parse_config(["--domain", "panda", *PANDA.rows["lsts"][1], "--reset-mode",
+                           "reached", *sizes])
+    assert row == parse_config(["--preset", "panda", *sizes])[0]
     for method, options in PLANAR_PUSH.rows.values():
         cfg, _ = parse_config(["--domain", "planar_push", "--method", method, *options])
         assert (cfg.num_envs, cfg.her_greedy_envs, cfg.domain_options) == (8, 0, "")

@@ -1,5 +1,6 @@
 """`python -m lsts_jax.run`: options, run directory, resume, and one-sentence errors."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -300,6 +301,47 @@ def test_config_files(tmp_path):
     (tmp_path / "bad.json").write_text("{")
     with pytest.raises(ConfigError, match="not valid JSON"):
         parse_config(["--config", str(tmp_path / "bad.json")])
+
+
+def test_presets_sit_under_config_files_and_flags(tmp_path, capsys):
+    """`--preset panda` is the arm's learnt settings; a config file overrides it and a flag
+    overrides both; every preset names only real options and validates; an unknown preset is
+    one sentence and exit 2."""
+    from lsts_jax.presets import PRESETS
+
+    cfg, _ = parse_config(["--preset", "panda"])
+    assert (cfg.domain, cfg.reset_mode, cfg.budget, cfg.num_envs, cfg.her_greedy_envs) == \
+        ("panda", "reached", 4e6, 64, 8)
+    assert cfg.spec == "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2"
+    (tmp_path / "c.json").write_text(json.dumps({"num_envs": 32, "her_batches": 160}))
+    cfg, _ = parse_config(["--preset", "panda", "--config", str(tmp_path / "c.json"),
+                           "--her-batches", "80", "--her-target-every", "40"])
+    assert (cfg.num_envs, cfg.her_batches, cfg.her_batch_size) == (32, 80, 256)
+    for name in PRESETS:
+        parse_config(["--preset", name])
+    assert main(["--preset", "nope"]) == 2
+    assert "unknown preset 'nope'; choose from panda" in capsys.readouterr().err
+
+
+def test_a_domain_note_on_its_own_spec_shows_only_when_the_run_keeps_that_spec(monkeypatch,
+                                                                              capsys):
+    """Panda's note (its paper spec learns nothing at HER's defaults; `--preset panda` does)
+    is printed for a run on the domain's own spec, not for one that names another."""
+    import lsts_jax.trainer as trainer
+    from lsts_jax.domains.panda import DEFAULT_SPEC_NOTE
+
+    assert "--preset panda" in DEFAULT_SPEC_NOTE
+    make = trainer.make_domain
+
+    def noted(name, **kwargs):
+        domain = make(name, **kwargs)
+        return dataclasses.replace(domain, notes={**domain.notes, "default_spec_note": "NOTE"})
+
+    monkeypatch.setattr(trainer, "make_domain", noted)
+    Run(parse_config(SMALL)[0])
+    assert "NOTE" in capsys.readouterr().err
+    Run(parse_config([*SMALL, "--spec", "achieve key"])[0])
+    assert "NOTE" not in capsys.readouterr().err
 
 
 def test_sharded_trials_match_unsharded(tmp_path):

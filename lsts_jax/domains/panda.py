@@ -19,6 +19,12 @@ STEPS_PER_SUBTASK = 50
 CPU_WARNING = ("panda on a CPU is very slow: MJX compiles a control step in about a minute and "
                "steps a vmapped batch at a few control steps per second (docs/PANDA.md); use a "
                "GPU, or keep it small: --trials 1 --num-envs 2 --budget 2e3")
+# Printed when a run keeps the domain's spec (trainer.py): the paper's spec is the default, but
+# the arm has learnt it only through the helper spec and the preset's learner settings.
+DEFAULT_SPEC_NOTE = ("note: panda's default spec is the paper's `achieve p1 ; achieve p2`, under "
+                     "which the arm learnt no edge in 1e6 interactions at HER's defaults; "
+                     "--preset panda runs the settings that learnt the task (LSTS: 5 of 5 "
+                     "trials by 2.4e6 interactions on an H100; docs/PANDA.md)")
 
 
 def vector_features(obs):
@@ -88,6 +94,6 @@ def panda(substeps: int = 8, allocated: int = STEPS_PER_SUBTASK, start: str = "p
     return Domain("panda", env, env.default_params, tuple(env.predicate_names), PANDA_SPEC,
                   env.num_actions, vector_features, continuous=True, goals=push_goals(env, OBS),
                   notes={"allocated": allocated, "action": "continuous Box(4) in [-1, 1]",
-                         "cpu_warning": CPU_WARNING,
+                         "cpu_warning": CPU_WARNING, "default_spec_note": DEFAULT_SPEC_NOTE,
                          "substeps": substeps, "control_dt_s": env.control_dt,
                          "start": start, "gripper": gripper, "spots": env.spots})
