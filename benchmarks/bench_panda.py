@@ -7,11 +7,10 @@ DDPG + HER; `--learner auto` picks it for a continuous domain).
 
 Every row runs `--preset panda`'s settings (lsts_jax/presets.py), under which LSTS learnt the
 arm's task in 5 of 5 trials (docs/PANDA.md, "bench_panda's LSTS row: five trials"): the helper
-spec `achieve near1 ; achieve p1 ;
-achieve near2 ; achieve p2` (reach behind a cube, then push it), Panda's default domain options
-(the push start, the gripper blocked closed, the pushing spots), 64 envs a trial, 320 batches
-of 256 a cycle, target networks every 40 gradient steps and 8 envs acting without exploration
-noise (`--her-greedy-envs`). With the paper's spec and HER's defaults no edge was learnt in
+spec `achieve near1 ; achieve p1 ; achieve near2 ; achieve p2` (reach behind a cube, then push
+it), Panda's default domain options (the push start, the gripper blocked closed, the pushing
+spots), 64 envs a trial, 320 batches of 256 a cycle, target networks every 40 gradient steps
+and 8 envs acting without exploration noise (`--her-greedy-envs`). With the paper's spec and HER's defaults no edge was learnt in
 1e6 interactions (docs/PANDA.md). Options after these override them: `--spec 'achieve p1 ;
 achieve p2'` for the paper's spec, `--reset-mode reached` for DiRL's episode starts (the
 preset's; `make bench-panda` passes it). benchmarks/bench_panda_spots.sh runs one row at a time
