@@ -10,11 +10,11 @@ arm's task in 5 of 5 trials (docs/PANDA.md, "bench_panda's LSTS row: five trials
 spec `achieve near1 ; achieve p1 ; achieve near2 ; achieve p2` (reach behind a cube, then push
 it), Panda's default domain options (the push start, the gripper blocked closed, the pushing
 spots), 64 envs a trial, 320 batches of 256 a cycle, target networks every 40 gradient steps
-and 8 envs acting without exploration noise (`--her-greedy-envs`). With the paper's spec and HER's defaults no edge was learnt in
-1e6 interactions (docs/PANDA.md). Options after these override them: `--spec 'achieve p1 ;
-achieve p2'` for the paper's spec, `--reset-mode reached` for DiRL's episode starts (the
-preset's; `make bench-panda` passes it). benchmarks/bench_panda_spots.sh runs one row at a time
-through GPU calls of 10 minutes.
+and 8 envs acting without exploration noise (`--her-greedy-envs`). With the paper's spec and
+HER's defaults no edge was learnt in 1e6 interactions (docs/PANDA.md). Options after these
+override them: `--spec 'achieve p1 ; achieve p2'` for the paper's spec, `--reset-mode reached`
+for DiRL's episode starts (the preset's; `make bench-panda` passes it).
+benchmarks/bench_panda_spots.sh runs one row at a time through GPU calls of 10 minutes.
 
 Interactions to a converged policy set, final whole-task success, curves and time-to-threshold
 at 90 % (LSTS against DiRL^c: the paper reads 5e5 off its curves; `--threshold` sets it, since

@@ -186,7 +186,8 @@ class GridWorld(environment.Environment):
         takes = (act == O.PICKUP) & jnp.asarray(O.PICKABLE)[obj]
         pickup = takes if self.spec.pickup_swap else takes & hands_free
         drop = (act == O.DROP) & ~hands_free & (obj == O.EMPTY)
-        unlockable = (cell[O.STATE] != O.LOCKED) | ((carry[0] == O.KEY) & (carry[1] == cell[O.COLOUR]))
+        has_its_key = (carry[0] == O.KEY) & (carry[1] == cell[O.COLOUR])
+        unlockable = (cell[O.STATE] != O.LOCKED) | has_its_key
         toggle = (act == O.TOGGLE) & is_door & unlockable
         spray = (act == O.SPRAY) & (obj == O.FIRE) & (carry[0] == O.EXTINGUISHER)
         no_fire = ~(state.grid[..., O.OBJ] == O.FIRE).any()

@@ -65,8 +65,8 @@ class MapSpec:
     """A parsed map: numpy arrays and plain tuples, turned into env + params by GridWorld.
 
     ``grid`` is uint8[H, W, 4] with channels (object, colour, state, name id); name id ``i``
-    (1-based, 0 = unnamed) is ``names[i - 1]``, names sorted. ``predicates`` holds (label, kind, argument)
-    with the argument already resolved to an object code or a name id.
+    (1-based, 0 = unnamed) is ``names[i - 1]``, names sorted. ``predicates`` holds (label, kind,
+    argument) with the argument already resolved to an object code or a name id.
     """
 
     grid: np.ndarray
@@ -205,7 +205,8 @@ class _Attributes:
         if len(ch) != 1 or (ch not in LEGEND and ch not in AGENT_CHARS):
             raise MapError(f"{where}: unknown statement or map character {target!r}")
         if not pos:
-            found = [(x, y) for y, row in enumerate(self.rows) for x, c in enumerate(row) if c == ch]
+            found = [(x, y) for y, row in enumerate(self.rows)
+                     for x, c in enumerate(row) if c == ch]
             if not found:
                 raise MapError(f"{where}: the map has no {ch!r} cell")
             return ch, found

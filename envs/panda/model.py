@@ -35,8 +35,9 @@ class Layout:
     (position, quaternion); cube_dof: int[2, 3] each cube's linear-velocity dofs (world frame);
     arm_low / arm_high: joint limits; finger_open: the finger travel; home_qpos: the start
     keyframe (``home``, or another of :data:`.layout.STARTS`), where every reset puts the arm
-    and the posture the IK's null space keeps; home_pos, home_rot: the end-effector position [3] and
-    orientation [3, 3] there (the controller holds that orientation: fingers down, closing along world y);
+    and the posture the IK's null space keeps; home_pos, home_rot: the end-effector position [3]
+    and orientation [3, 3] there (the controller holds that orientation: fingers down, closing
+    along world y);
     home_jacp, home_jacr: its [3, 7] Jacobians over the arm joints there, so that a reset needs
     no forward kinematics; ee_site / ee_body: ids for the Jacobian."""
 

@@ -33,7 +33,8 @@ def scripted_action(obs: jnp.ndarray, target=-1) -> jnp.ndarray:
     goals = obs[OBS["goal"]].reshape(2, 3)
     first_done = jnp.where(target < 0, jnp.linalg.norm(cubes[0] - goals[0]) < 0.6 * GOAL_RADIUS,
                            target == 1)
-    cube, goal = jnp.where(first_done, cubes[1], cubes[0]), jnp.where(first_done, goals[1], goals[0])
+    cube = jnp.where(first_done, cubes[1], cubes[0])
+    goal = jnp.where(first_done, goals[1], goals[0])
     line = (goal - cube).at[2].set(0.0)
     direction = line / jnp.maximum(jnp.linalg.norm(line), 1e-6)
     spot = (cube - BEHIND * direction).at[2].set(PUSH_Z)
