@@ -64,11 +64,11 @@ bench-panda-env: $(STAMP)
 	$(PY) -m benchmarks.bench_panda_env
 
 # LSTS, DiRL^c, LFS with the HER Student on Panda push, 5 trials, in reached mode (`--preset
-# panda`'s: the chain learnt no trial by 4e6), into runs/bench_panda_reached_rows, where
-# benchmarks/bench_panda_spots.sh's GPU rows go, so that it reads them back (GPU;
-# BENCH_ARGS=--small: smoke)
+# panda`'s: the chain learnt no trial by 4e6) (GPU; BENCH_ARGS=--small: smoke). The rows that
+# benchmarks/bench_panda_spots.sh runs call by call gather with BENCH_ARGS="--reuse --out
+# runs/bench_panda_reached_rows"
 bench-panda: $(STAMP)
-	$(PY) benchmarks/bench_panda.py --reset-mode reached --reuse --out runs/bench_panda_reached_rows $(BENCH_ARGS)
+	$(PY) benchmarks/bench_panda.py --reset-mode reached $(BENCH_ARGS)
 
 # The same three methods on the planar surrogate of Panda push, 5 trials (CPU, about an hour;
 # BENCH_ARGS=--small: smoke); benchmarks/results/bench_planar_push_<device>[_small].{json,md,png}
