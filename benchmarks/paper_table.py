@@ -30,6 +30,7 @@ import json
 import multiprocessing
 import os
 import shutil
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ import numpy as np
 from scipy import stats
 
 from lsts_jax import runio
-from lsts_jax.config import parse_config
+from lsts_jax.config import RunConfig, parse_config
 from lsts_jax.methods import METHODS
 from lsts_jax.trainer import run
 
@@ -131,14 +132,16 @@ def main(table: Table, argv=None):
     key = {"domain": table.domain, "trials": trials, "budget": budget,
            "edge_budget": edge_budget, "run_options": _numbers_options(run_options)}
     started = time.perf_counter()
-    pending = [n for n in names if not (args.reuse and _saved_row(table, args.out, n, key))]
+    pending = [n for n in names
+               if not (args.reuse and _saved_row(table, args.out, n, key, run_options))]
     ran = set()                   # rows just run by --jobs processes: read back, not rerun
     if args.jobs > 1 and len(pending) > 1:
         _run_parallel(table, pending, args, key, run_options)
         ran = set(pending)
     rows, curves, origin = [], {}, {}
     for name in names:
-        saved = _saved_row(table, args.out, name, key) if args.reuse or name in ran else None
+        saved = (_saved_row(table, args.out, name, key, run_options, warn=True)
+                 if args.reuse or name in ran else None)
         if saved is None:
             saved = _run_row(table, name, os.path.join(args.out, name), key, grid, run_options,
                              args.reuse)
@@ -270,15 +273,7 @@ def _run_row(table, name, out, key, grid, run_options, resume=False):
     The run checkpoints every CHECKPOINT_EVERY teacher steps and CHECKPOINT_SECONDS seconds;
     with `resume`, a run cut off with the same configuration goes on from its checkpoint (its
     wall time adds up)."""
-    method, options = table.rows[name]
-    cfg, _ = parse_config(["--domain", table.domain, "--method", method, "--trials",
-                           str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
-                           "--out", out, "--progress", "false",
-                           "--checkpoint-every", str(CHECKPOINT_EVERY),
-                           "--checkpoint-seconds", str(CHECKPOINT_SECONDS),
-                           "--eval-every", "10", "--eval-growth", "1.05",
-                           "--edge-budget", str(key["edge_budget"]),
-                           *options, *run_options])
+    cfg = _row_config(table, name, out, key, run_options)
     s = run(cfg, resume=out if resume and _same_run(out, cfg) else None)
     # table_row.json now holds the row
     shutil.rmtree(os.path.join(out, "checkpoints"), ignore_errors=True)
@@ -296,10 +291,27 @@ def _run_row(table, name, out, key, grid, run_options, resume=False):
     return saved
 
 
-def _saved_row(table, out, name, key):
+def _row_config(table, name, out, key, run_options):
+    """The configuration of row `name` at `key`'s settings, writing to `out`."""
+    method, options = table.rows[name]
+    cfg, _ = parse_config(["--domain", table.domain, "--method", method, "--trials",
+                           str(key["trials"]), "--seed", "0", "--budget", str(key["budget"]),
+                           "--out", out, "--progress", "false",
+                           "--checkpoint-every", str(CHECKPOINT_EVERY),
+                           "--checkpoint-seconds", str(CHECKPOINT_SECONDS),
+                           "--eval-every", "10", "--eval-growth", "1.05",
+                           "--edge-budget", str(key["edge_budget"]),
+                           *options, *run_options])
+    return cfg
+
+
+def _saved_row(table, out, name, key, run_options=(), warn=False):
     """Row `name`'s saved file under `out` if it was made with `key`'s settings, else None.
     The edge budget counts only for the methods it changes (DiRL, DiRL^c), so that a table
-    that reruns DiRL^c at another cap reads the other rows back."""
+    that reruns DiRL^c at another cap reads the other rows back. The key holds the table's
+    settings, not the row's own options (bench_panda's come from a preset that may change):
+    with `warn`, a row whose config.json beside it names other values than the row would run
+    now is still read back, and the options that differ are printed."""
     path = os.path.join(out, name, "table_row.json")
     if not os.path.exists(path):
         return None
@@ -307,7 +319,39 @@ def _saved_row(table, out, name, key):
         saved = json.load(f)
     ignored = () if METHODS[table.rows[name][0]].uses_edge_budget else ("edge_budget",)
     kept = lambda k: {n: v for n, v in k.items() if n not in ignored}  # noqa: E731
-    return saved if kept(saved.get("key", {})) == kept(key) else None
+    if kept(saved.get("key", {})) != kept(key):
+        return None
+    drift = warn and config_drift(os.path.join(out, name),
+                                  _row_config(table, name, out, key, run_options))
+    if drift:
+        print(f"{table.name}: row {name} under {out} ran with other values of "
+              f"{', '.join(drift)} than the row runs now; read back all the same (run it again "
+              "without --reuse to replace it)", file=sys.stderr)
+    return saved
+
+
+# A run's options that say where and how it ran, not what it computed: a row read back from
+# another folder (results gathered from runs/), or run with another --unroll (LAYOUT_OPTIONS),
+# holds the same numbers.
+BOOKKEEPING = ("out", "unroll")
+
+
+def config_drift(run_dir, cfg) -> list:
+    """The options (BOOKKEEPING aside) whose values in `run_dir`'s config.json differ from
+    `cfg`'s; a record without an option added since compares as RunConfig.from_dict reads it.
+    Nothing where the folder holds no config.json (tables of earlier sessions kept only
+    table_row.json); ["config.json"] where it holds one this code cannot read."""
+    try:
+        with open(os.path.join(run_dir, "config.json")) as f:
+            then = RunConfig.from_dict(json.load(f)["config"]).to_dict()
+    except FileNotFoundError:
+        return []
+    except (OSError, ValueError, KeyError, TypeError):
+        return ["config.json"]
+    plain = lambda c: json.loads(json.dumps(c, default=runio._plain))  # noqa: E731
+    then, now = plain(then), plain(cfg.to_dict())
+    return sorted(k for k in then.keys() | now.keys()
+                  if k not in BOOKKEEPING and then.get(k) != now.get(k))
 
 
 def _same_run(out, cfg) -> bool:

@@ -112,6 +112,26 @@ def test_reuse_reads_rows_back_only_for_the_same_settings(built):
     assert paper_table._saved_row(TINY, runs, "absent", key) is None
 
 
+def test_a_row_read_back_names_the_options_it_ran_with_that_differ_now(built, tmp_path, capsys):
+    """The key holds the table's settings, not a row's own options (bench_panda's come from a
+    preset): a row whose config.json records another value is read back with a warning that
+    names the option; an unchanged row, or one without config.json, without any."""
+    root, _ = built
+    shutil.copytree(root / "runs" / "lfs", tmp_path / "lfs")
+    key = json.loads((tmp_path / "lfs" / "table_row.json").read_text())["key"]
+    options = key["run_options"]
+    assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
+    assert capsys.readouterr().err == ""
+    record = json.loads((tmp_path / "lfs" / "config.json").read_text())
+    record["config"]["window"] += 1
+    (tmp_path / "lfs" / "config.json").write_text(json.dumps(record))
+    assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
+    assert "row lfs under" in (err := capsys.readouterr().err) and "values of window" in err
+    (tmp_path / "lfs" / "config.json").unlink()
+    assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
+    assert capsys.readouterr().err == ""
+
+
 def test_the_edge_budget_decides_reuse_only_for_the_methods_it_changes(built, tmp_path):
     """A table that reruns DiRL^c at another cap reads its LFS row back; a DiRL^c row saved
     at one cap is not taken for another."""
