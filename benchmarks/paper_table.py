@@ -340,14 +340,14 @@ def config_drift(run_dir, cfg) -> list:
     """The options (BOOKKEEPING aside) whose values in `run_dir`'s config.json differ from
     `cfg`'s; a record without an option added since compares as RunConfig.from_dict reads it.
     Nothing where the folder holds no config.json (tables of earlier sessions kept only
-    table_row.json); ["config.json"] where it holds one this code cannot read."""
+    table_row.json); ["config.json (unreadable)"] where it holds one this code cannot read."""
     try:
         with open(os.path.join(run_dir, "config.json")) as f:
             then = RunConfig.from_dict(json.load(f)["config"]).to_dict()
     except FileNotFoundError:
         return []
     except (OSError, ValueError, KeyError, TypeError):
-        return ["config.json"]
+        return ["config.json (unreadable)"]
     plain = lambda c: json.loads(json.dumps(c, default=runio._plain))  # noqa: E731
     then, now = plain(then), plain(cfg.to_dict())
     return sorted(k for k in then.keys() | now.keys()

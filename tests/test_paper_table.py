@@ -127,6 +127,10 @@ def test_a_row_read_back_names_the_options_it_ran_with_that_differ_now(built, tm
     (tmp_path / "lfs" / "config.json").write_text(json.dumps(record))
     assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
     assert "row lfs under" in (err := capsys.readouterr().err) and "values of window" in err
+    record["config"]["colour"] = "red"            # an option this code does not know
+    (tmp_path / "lfs" / "config.json").write_text(json.dumps(record))
+    assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
+    assert "config.json (unreadable)" in capsys.readouterr().err
     (tmp_path / "lfs" / "config.json").unlink()
     assert paper_table._saved_row(TINY, str(tmp_path), "lfs", key, options, warn=True)
     assert capsys.readouterr().err == ""
