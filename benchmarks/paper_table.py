@@ -331,9 +331,10 @@ def _saved_row(table, out, name, key, run_options=(), warn=False):
 
 
 # A run's options that say where and how it ran, not what it computed: a row read back from
-# another folder (results gathered from runs/), or run with another --unroll (LAYOUT_OPTIONS),
-# holds the same numbers.
-BOOKKEEPING = ("out", "unroll")
+# another folder (results gathered from runs/), checkpointed at other times, or run with
+# another --unroll (LAYOUT_OPTIONS) or over devices (tests/test_run.py: sharding changes no
+# number) holds the same numbers.
+BOOKKEEPING = ("out", "progress", "checkpoint_every", "checkpoint_seconds", "unroll", "shard")
 
 
 def config_drift(run_dir, cfg) -> list:
