@@ -17,8 +17,9 @@ for DiRL's episode starts (the preset's; `make bench-panda` passes it).
 benchmarks/bench_panda_spots.sh runs one row at a time through GPU calls of 10 minutes.
 
 Interactions to a converged policy set, final whole-task success, curves and time-to-threshold
-at 90 % (LSTS against DiRL^c: the paper reads 5e5 off its curves; `--threshold` sets it, since
-LSTS stops each of the four edges at eta = 0.93 and its whole task may stay below 90 %). MJX on
+at 90 % (LSTS against DiRL^c: the paper reads 5e5 off its curves; `--threshold` sets it), and
+the first crossings of 50 % beside it (`--also-at`), since LSTS stops each of the four edges
+at eta = 0.93 and its whole task stays below 90 % (0.62-0.74 in the five trials on the H100). MJX on
 a CPU compiles for minutes and steps slowly, so --small only shows that the pipeline runs.
 Writes benchmarks/results/bench_panda_<device>[_small].{json,md,png}; needs the `mjx` extra.
 """

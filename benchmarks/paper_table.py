@@ -8,7 +8,8 @@ converge report the budget they spent), final whole-task success (mean +- sd) an
 sub-tasks (graph edges), with the paper's numbers beside ours; a learning-curve figure
 (whole-task success from S0 against training interactions, mean and a one-sd band over trials);
 time-to-threshold at the table's success threshold, 95 % by default (LSTS against the best
-baseline, LSTS^ct against LSTS) and unpaired t-tests (scipy, Welch) of success at 1e7
+baseline, LSTS^ct against LSTS), each row's first crossing of further levels (`--also-at`:
+where the threshold may be out of every row's reach) and unpaired t-tests (scipy, Welch) of success at 1e7
 interactions (or at the budget, if smaller) between LSTS and each other row.
 
 Each row's table entry, per-trial curve and provenance also go to <out>/<row>/table_row.json.
@@ -70,6 +71,7 @@ class Table:
     title: str
     paper_note: str = ""      # what the paper reports beyond its table (a figure's reading)
     threshold: float = 0.95   # the whole-task success of time-to-threshold
+    also_at: tuple = ()       # further success levels whose first crossings the table shows
 
 
 def curve_on_grid(npz, grid, final_success, stopped_at):
@@ -114,6 +116,10 @@ def main(table: Table, argv=None):
                     help="whole-task success of the time-to-threshold figures (default "
                          f"{table.threshold:g}; LSTS stops each edge at eta, so its whole task "
                          "may never reach a high one: a lower one compares it at all)")
+    ap.add_argument("--also-at", default=",".join(f"{t:g}" for t in table.also_at),
+                    help="further whole-task success levels, comma-separated, whose first "
+                         "crossings the table adds as columns (where the threshold may be out "
+                         "of every row's reach)")
     ap.add_argument("--rows-only", action="store_true",
                     help="run (or reuse) the rows and write no table (what --jobs runs)")
     args, run_options = ap.parse_known_args(argv)
@@ -121,6 +127,12 @@ def main(table: Table, argv=None):
         ap.error(f"--jobs must be a positive integer, got {args.jobs}")
     if not 0 < args.threshold <= 1:
         ap.error(f"--threshold is a success rate in (0, 1], got {args.threshold:g}")
+    try:
+        also_at = [float(t) for t in args.also_at.split(",") if t.strip()]
+    except ValueError:
+        ap.error(f"--also-at is a comma-separated list of success rates, got {args.also_at!r}")
+    if not all(0 < t <= 1 for t in also_at):
+        ap.error(f"--also-at holds success rates in (0, 1], got {args.also_at}")
     trials, budget, edge_budget = table.small if args.small else table.full
     trials, budget = args.trials or trials, args.budget or budget
     edge_budget = args.edge_budget or edge_budget
@@ -163,6 +175,8 @@ def main(table: Table, argv=None):
 
     mean = {n: c.mean(0) for n, c in curves.items()}
     cross = {n: first_crossing(grid, mean[n], args.threshold) for n in names}
+    cross_also = {f"{t:g}": {n: first_crossing(grid, mean[n], t) for n in names}
+                  for t in also_at}
     baselines = [n for n in names if table.rows[n][0] not in ("lsts", "lsts_ct")]
     reached = [n for n in baselines if cross[n] is not None]
     best = min(reached, key=lambda n: cross[n]) if reached else None
@@ -183,8 +197,8 @@ def main(table: Table, argv=None):
     os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
-    _plot(grid, curves, figure, table.title, args.threshold)
-    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold)
+    _plot(grid, curves, figure, table.title, [args.threshold, *also_at])
+    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold, cross_also)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
         "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
@@ -192,6 +206,7 @@ def main(table: Table, argv=None):
         # this call's wall time: rows run side by side with --jobs, less than their sum
         "elapsed_s": round(time.perf_counter() - started, 1), "jobs": args.jobs, "rows": rows,
         "threshold": args.threshold, "time_to_threshold": ttt, "first_crossing": cross,
+        "first_crossing_also": cross_also,
         "t_tests_at": float(grid[at]),
         "t_tests": tests, "curve_grid": grid.tolist(),
         "mean_curves": {n: v.tolist() for n, v in mean.items()}})
@@ -366,10 +381,12 @@ def _same_run(out, cfg) -> bool:
         return False
 
 
-def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
+def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also):
+    also = "".join(f" crosses {float(t):.0%} at |" for t in cross_also)
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
-             f"paper success | crosses {threshold:.0%} at |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             f"paper success | crosses {threshold:.0%} at |{also}",
+             "|---|---:|---:|---:|---:|---:|---:|---:|" + "---:|" * len(cross_also)]
+    shown = lambda c: f"{c:.3g}" if c is not None else "never"  # noqa: E731
     for r in rows:
         p_int, p_sd, p_succ = r["paper"] or (None, None, None)
         reported = (sci(p_int, p_sd) if p_int else "did not converge") if r["paper"] else "-"
@@ -378,8 +395,8 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
                      f"{r['final_success_mean']:.3f} +- {r['final_success_sd']:.3f} | "
                      f"{r['converged']}/{r['trials']} | {r['sub_tasks'] or 'whole task'} | "
                      f"{reported} | "
-                     f"{p_succ if p_succ is not None else '-'} | "
-                     f"{f'{c:.3g}' if c is not None else 'never'} |")
+                     f"{p_succ if p_succ is not None else '-'} | {shown(c)} |"
+                     + "".join(f" {shown(by[r['method']])} |" for by in cross_also.values()))
     # a difference needs both ends: say which end is missing (with LSTS crossing and no
     # figure, main found no baseline that crosses)
     if ttt:
@@ -401,7 +418,7 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold):
     return "\n".join(lines)
 
 
-def _plot(grid, curves, path, title, threshold):
+def _plot(grid, curves, path, title, levels):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -412,7 +429,8 @@ def _plot(grid, curves, path, title, threshold):
         mu, sd = c.mean(0), c.std(0)
         ax.plot(grid, mu, label=n)
         ax.fill_between(grid, np.clip(mu - sd, 0, 1), np.clip(mu + sd, 0, 1), alpha=0.15)
-    ax.axhline(threshold, ls=":", color="0.5")
+    for level in levels:
+        ax.axhline(level, ls=":", color="0.5")
     ax.set_xscale("log")      # converging methods finish two orders of magnitude before the budget
     ax.set_xlim(grid[1], grid[-1])
     ax.set_xlabel("training interactions (log scale)")

@@ -125,7 +125,7 @@ def main(argv=None):
     base = os.path.join(RESULTS, args.name)
     os.makedirs(RESULTS, exist_ok=True)
     _plot(grid, {n: p["curve"] for n, p in pooled.items()}, base + ".png",
-          f"{args.name} (pooled)", args.threshold)
+          f"{args.name} (pooled)", [args.threshold])
     md = _markdown(rows, cross, tests, ref, args)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {

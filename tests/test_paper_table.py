@@ -93,6 +93,28 @@ def test_table_files(built):
     assert "| lfs |" in md and "0 at 5e7" in md
     assert "| row | t | p |" not in md and "none: the table has no LSTS row" in md  # no test
     assert (root / "results" / "tiny_cpu.png").exists()
+    assert result["first_crossing_also"] == {} and "crosses 95% at |\n" in md
+
+
+def test_further_levels_add_a_first_crossing_column_each(built, monkeypatch):
+    """`--also-at` adds a column and a JSON entry per level: each row's first crossing of its
+    mean curve, or never (the tiny rows learn nothing, so never here; a crossing prints as
+    the threshold's does)."""
+    root, calls = built
+    before = len(calls)
+    monkeypatch.setattr(paper_table, "RESULTS", str(root / "results"))
+    paper_table.main(TINY, ["--out", str(root / "runs"), "--reuse", "--tag", "also",
+                            "--also-at", "0.5,1", *ARGS])
+    assert len(calls) == before
+    result = json.loads((root / "results" / "tiny_cpu_also.json").read_text())
+    assert result["first_crossing_also"] == {"0.5": {"lfs": None, "lfs_h50": None},
+                                             "1": {"lfs": None, "lfs_h50": None}}
+    md = (root / "results" / "tiny_cpu_also.md").read_text()
+    assert "| crosses 95% at | crosses 50% at | crosses 100% at |" in md
+    assert "| never | never | never |" in md
+    md = paper_table._markdown(TINY, result["rows"], result["first_crossing"], {}, {}, 1e7,
+                               "f.png", 0.95, {"0.5": {"lfs": 2.32e6, "lfs_h50": None}})
+    assert "| never | 2.32e+06 |" in md and "| never | never |" in md
 
 
 def test_reuse_reads_rows_back_only_for_the_same_settings(built):
@@ -206,7 +228,9 @@ def test_rows_from_different_devices_are_refused(built, tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [(["--methods", "lfs,qrm"], "unknown row 'qrm'"),
-                                           (["--threshold", "95"], "success rate in (0, 1]")])
+                                           (["--threshold", "95"], "success rate in (0, 1]"),
+                                           (["--also-at", "0.5,2"], "success rates in (0, 1]"),
+                                           (["--also-at", "half"], "comma-separated list")])
 def test_bad_options_are_one_clear_error(capsys, argv, message):
     with pytest.raises(SystemExit):
         paper_table.main(TINY, argv)
