@@ -9,8 +9,8 @@ sub-tasks (graph edges), with the paper's numbers beside ours; a learning-curve 
 (whole-task success from S0 against training interactions, mean and a one-sd band over trials);
 time-to-threshold at the table's success threshold, 95 % by default (LSTS against the best
 baseline, LSTS^ct against LSTS), each row's first crossing of further levels (`--also-at`:
-where the threshold may be out of every row's reach) and unpaired t-tests (scipy, Welch) of success at 1e7
-interactions (or at the budget, if smaller) between LSTS and each other row.
+where the threshold may be out of every row's reach) and unpaired t-tests (scipy, Welch) of
+success at 1e7 interactions (or at the budget, if smaller) between LSTS and each other row.
 
 Each row's table entry, per-trial curve and provenance also go to <out>/<row>/table_row.json.
 With `--reuse`, a row whose file was made with the same domain, trials, budget, edge budget (for
@@ -364,18 +364,21 @@ def config_drift(run_dir, cfg) -> list:
         return []
     except (OSError, ValueError, KeyError, TypeError):
         return ["config.json (unreadable)"]
-    plain = lambda c: json.loads(json.dumps(c, default=runio._plain))  # noqa: E731
-    then, now = plain(then), plain(cfg.to_dict())
+    then, now = _as_recorded(then), _as_recorded(cfg.to_dict())
     return sorted(k for k in then.keys() | now.keys()
                   if k not in BOOKKEEPING and then.get(k) != now.get(k))
+
+
+def _as_recorded(config: dict) -> dict:
+    """A RunConfig's dict as a run's config.json holds it (tuples as lists, and so on)."""
+    return json.loads(json.dumps(config, default=runio._plain))
 
 
 def _same_run(out, cfg) -> bool:
     """Whether `out` holds a checkpoint of a run with exactly `cfg`."""
     try:
         with open(os.path.join(out, "config.json")) as f:
-            plain = json.loads(json.dumps(cfg.to_dict(), default=runio._plain))
-            return (json.load(f)["config"] == plain
+            return (json.load(f)["config"] == _as_recorded(cfg.to_dict())
                     and os.path.exists(os.path.join(out, "checkpoints", "last.pkl")))
     except (OSError, ValueError, KeyError):
         return False
