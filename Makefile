@@ -43,8 +43,9 @@ table1: $(STAMP)
 table1-small: $(STAMP)
 	$(PY) benchmarks/table1.py --small
 
-# The paper's Table 2 on search and rescue, with LSTS on the or-expanded spec beside it;
-# benchmarks/results/table2_<device>[_small].{json,md,png}
+# The paper's Table 2 on search and rescue, with LSTS on the or-expanded spec beside it (GPU
+# scale on the hall-key variant with whole episodes, benchmarks/table2.py says why; --small on
+# the default map); benchmarks/results/table2_<device>[_small].{json,md,png}
 table2: $(STAMP)
 	$(PY) benchmarks/table2.py
 

@@ -21,7 +21,8 @@ the device in the file names and provenance is then the rows' (all must agree), 
 process's. Options that only lay the program out for the device (`--unroll`:
 tests/test_student.py shows it changes no number) go to every run but not into that
 comparison, so rows run with and without them gather into one table; each row's settings
-still record them.
+still record them. A table's `setting` (Table 2's map and teacher step) is run options of the
+full-size table, before the command line's and compared as those are.
 """
 
 from __future__ import annotations
@@ -72,6 +73,10 @@ class Table:
     paper_note: str = ""      # what the paper reports beyond its table (a figure's reading)
     threshold: float = 0.95   # the whole-task success of time-to-threshold
     also_at: tuple = ()       # further success levels whose first crossings the table shows
+    # Run options of the full-size table (not --small), before the command line's and part of
+    # every row's key as those are: the conditions the table is about (Table 2's map and
+    # teacher step). --small leaves them out: it only shows that every row runs.
+    setting: tuple = ()
 
 
 def curve_on_grid(npz, grid, final_success, stopped_at):
@@ -122,7 +127,8 @@ def main(table: Table, argv=None):
                          "of every row's reach)")
     ap.add_argument("--rows-only", action="store_true",
                     help="run (or reuse) the rows and write no table (what --jobs runs)")
-    args, run_options = ap.parse_known_args(argv)
+    args, given = ap.parse_known_args(argv)
+    run_options = given if args.small else [*table.setting, *given]
     if args.jobs < 1:
         ap.error(f"--jobs must be a positive integer, got {args.jobs}")
     if not 0 < args.threshold <= 1:
@@ -148,7 +154,7 @@ def main(table: Table, argv=None):
                if not (args.reuse and _saved_row(table, args.out, n, key, run_options))]
     ran = set()                   # rows just run by --jobs processes: read back, not rerun
     if args.jobs > 1 and len(pending) > 1:
-        _run_parallel(table, pending, args, key, run_options)
+        _run_parallel(table, pending, args, key, given)
         ran = set(pending)
     rows, curves, origin = [], {}, {}
     for name in names:
@@ -198,7 +204,8 @@ def main(table: Table, argv=None):
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
     _plot(grid, curves, figure, table.title, [args.threshold, *also_at])
-    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold, cross_also)
+    md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold, cross_also,
+                   key["run_options"])
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
         "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
@@ -257,13 +264,14 @@ def sci(mean, sd) -> str:
     return f"({mean / 1e6:.2f} +- {sd / 1e6:.2f})e6"
 
 
-def _run_parallel(table, names, args, key, run_options):
+def _run_parallel(table, names, args, key, given):
     """Run rows `names` in `args.jobs` processes at once (`main` with --rows-only, one row
     each; spawned, so that no process inherits another's JAX state); a row that fails stops
-    the table with its name."""
+    the table with its name. `given`: the command line's run options (each process adds the
+    table's setting itself, as this one did, unless --small)."""
     argv = ["--trials", str(key["trials"]), "--budget", repr(key["budget"]),
             "--edge-budget", repr(key["edge_budget"]), "--out", args.out, "--reuse",
-            "--rows-only", *run_options]
+            "--rows-only", *(["--small"] if args.small else []), *given]
     # every process would take 75 % of the GPU's memory up front
     os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     spawn = multiprocessing.get_context("spawn")
@@ -384,7 +392,7 @@ def _same_run(out, cfg) -> bool:
         return False
 
 
-def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also):
+def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also, options):
     also = "".join(f" crosses {float(t):.0%} at |" for t in cross_also)
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
              f"paper success | crosses {threshold:.0%} at |{also}",
@@ -416,6 +424,8 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also)
               + [f"| {n} | {v['t']:.2f} | {v['p']:.3g} |" for n, v in tests.items()]
               if tests else ["none: the table has no LSTS row, or no row beside it"])
     lines += ["", f"Curves: {os.path.basename(figure)}", ""]
+    if options:              # the setting (and the command line's): what every row ran under
+        lines += [f"Every row ran with `{' '.join(options)}`.", ""]
     if table.paper_note:
         lines += [f"The paper: {table.paper_note}", ""]
     return "\n".join(lines)

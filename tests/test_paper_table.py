@@ -113,7 +113,7 @@ def test_further_levels_add_a_first_crossing_column_each(built, monkeypatch):
     assert "| crosses 95% at | crosses 50% at | crosses 100% at |" in md
     assert "| never | never | never |" in md
     md = paper_table._markdown(TINY, result["rows"], result["first_crossing"], {}, {}, 1e7,
-                               "f.png", 0.95, {"0.5": {"lfs": 2.32e6, "lfs_h50": None}})
+                               "f.png", 0.95, {"0.5": {"lfs": 2.32e6, "lfs_h50": None}}, [])
     assert "| never | 2.32e+06 |" in md and "| never | never |" in md
 
 
@@ -324,3 +324,57 @@ def test_bench_panda_rows_run_the_settings_the_arm_learnt_under():
     for method, options in PLANAR_PUSH.rows.values():
         cfg, _ = parse_config(["--domain", "planar_push", "--method", method, *options])
         assert (cfg.num_envs, cfg.her_greedy_envs, cfg.domain_options) == (8, 0, "")
+
+
+class _InlineProcess:
+    """A stand-in for a spawned process that runs its target at start (no new interpreter)."""
+
+    def __init__(self, target, args):
+        self.target, self.args, self.exitcode = target, args, None
+
+    def start(self):
+        self.target(*self.args)
+        self.exitcode = 0
+
+    def is_alive(self):
+        return False
+
+
+def test_a_tables_setting_goes_into_every_full_size_row_once_and_not_into_small(
+        tmp_path, monkeypatch):
+    """A table's `setting` runs before the command line's options at full size, in every row
+    and once also when --jobs hands the rows to processes of their own; --small leaves it out."""
+    table = dataclasses.replace(TINY, setting=("--horizon", "60"))
+    monkeypatch.setattr(paper_table, "RESULTS", str(tmp_path / "results"))
+    monkeypatch.setattr(paper_table.multiprocessing, "get_context",
+                        lambda method: type("Inline", (), {"Process": _InlineProcess}))
+    for argv, want in ((["--jobs", "2"], ["--horizon", "60", *ARGS]), (["--small"], ARGS)):
+        out = tmp_path / argv[0].lstrip("-")
+        paper_table.main(table, ["--out", str(out), "--rows-only", *argv, *ARGS])
+        for name in table.rows:
+            saved = json.loads((out / name / "table_row.json").read_text())
+            assert saved["key"]["run_options"] == want
+        horizon = json.loads((out / "lfs" / "config.json").read_text())["config"]["horizon"]
+        assert horizon == (60 if argv[0] == "--jobs" else 0)
+    # the table's files name the setting its rows ran under
+    paper_table.main(table, ["--out", str(tmp_path / "jobs"), "--reuse", *ARGS])
+    assert "Every row ran with `--horizon 60 --num-envs 8" in (
+        tmp_path / "results" / "tiny_cpu.md").read_text()
+
+
+def test_table2_gathers_the_hall_key_rows_the_gpu_ran(monkeypatch, capsys):
+    """`make table2`'s setting is that of the GPU rows under
+    benchmarks/results/table2_gpu-h100_hall_key_rows/: --reuse reads them back as they are,
+    with nothing run again and no option named as changed."""
+    from benchmarks.table2 import TABLE2
+
+    def refuse(cfg, resume=None):
+        raise AssertionError(f"row {cfg.method} ran again")
+    monkeypatch.setattr(paper_table, "run", refuse)
+    # not paper_table.RESULTS, which the module's `built` fixture points elsewhere
+    rows = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "results",
+                        "table2_gpu-h100_hall_key_rows")
+    paper_table.main(TABLE2, ["--out", rows, "--reuse", "--rows-only",
+                              "--methods", "gsrs,lfs,tscl"])
+    assert "ran with other values" not in capsys.readouterr().err
+    assert TABLE2.setting == ("--domain-options", "key=hall", "--chunk-updates", "16")
