@@ -17,8 +17,10 @@ With `--reuse`, a row whose file was made with the same domain, trials, budget, 
 DiRL and DiRL^c only, the methods it changes) and run options is read back instead of run
 again: a table can be gathered over several calls (the GPU machine's calls last at most 10
 minutes), here or on another machine, and DiRL^c rerun at another cap beside the other rows;
-the device in the file names and provenance is then the rows' (all must agree), not this
-process's. Options that only lay the program out for the device (`--unroll`:
+the device in the file names and provenance is then the rows', not this process's: every card
+they trained on (gpu-h100-h200 where some ran on H100s and some on H200s, or one was resumed
+on the other; the markdown then names each row's cards). Rows of different platforms (CPU and
+GPU) are refused. Options that only lay the program out for the device (`--unroll`:
 tests/test_student.py shows it changes no number) go to every run but not into that
 comparison, so rows run with and without them gather into one table; each row's settings
 still record them. A table's `setting` (Table 2's map and teacher step) is run options of the
@@ -173,10 +175,12 @@ def main(table: Table, argv=None):
               f"{r['wall_s']:.0f} s", flush=True)
     if args.rows_only:
         return
-    devices = {runio.device_tag(p["device"]) for p in origin.values()}
-    if len(devices) > 1:
-        raise SystemExit(f"{table.name}: the rows under {args.out} come from different devices "
-                         f"({', '.join(sorted(devices))}); rerun them on one")
+    cards = {n: runio.recorded_devices(p) for n, p in origin.items()}
+    try:
+        device = runio.devices_tag([d for ds in cards.values() for d in ds])
+    except ValueError as e:
+        raise SystemExit(f"{table.name}: the rows under {args.out} come from different "
+                         f"platforms ({e}); rerun them on one") from None
     provenance = next(iter(origin.values()))
 
     mean = {n: c.mean(0) for n, c in curves.items()}
@@ -198,18 +202,19 @@ def main(table: Table, argv=None):
             if n != "lsts":
                 tests[n] = welch(curves["lsts"][:, at], curves[n][:, at])
 
-    tag = (runio.device_tag(provenance["device"]) + ("_small" if args.small else "")
+    tag = (device + ("_small" if args.small else "")
            + (f"_{args.tag}" if args.tag else ""))
     os.makedirs(RESULTS, exist_ok=True)
     base = os.path.join(RESULTS, f"{table.name}_{tag}")
     figure = base + ".png"
     _plot(grid, curves, figure, table.title, [args.threshold, *also_at])
     md = _markdown(table, rows, cross, ttt, tests, grid[at], figure, args.threshold, cross_also,
-                   key["run_options"])
+                   key["run_options"], cards)
     runio.write_bytes(base + ".md", md.encode())
     runio.write_json(base + ".json", {
         "benchmark": f"{table.name}_{table.domain}", "config": {**vars(args), **key},
-        **provenance, "total_wall_s": round(sum(r["wall_s"] for r in rows), 1),
+        **provenance, "cards": cards,      # each row's devices; provenance is the first row's
+        "total_wall_s": round(sum(r["wall_s"] for r in rows), 1),
         # this call's wall time: rows run side by side with --jobs, less than their sum
         "elapsed_s": round(time.perf_counter() - started, 1), "jobs": args.jobs, "rows": rows,
         "threshold": args.threshold, "time_to_threshold": ttt, "first_crossing": cross,
@@ -309,7 +314,10 @@ def _run_row(table, name, out, key, grid, run_options, resume=False):
            "final_success_mean": float(final.mean()), "final_success_sd": float(final.std()),
            "sub_tasks": s["settings"]["sub_tasks"], "wall_s": s["wall_s"],
            "paper": table.paper.get(name), "settings": s["settings"]}
-    saved = {"key": key, "row": row, "curve": curve.tolist(), "provenance": runio.provenance()}
+    with open(os.path.join(out, "config.json")) as f:    # run() records the devices it used
+        devices = json.load(f)["devices"]
+    saved = {"key": key, "row": row, "curve": curve.tolist(),
+             "provenance": {**runio.provenance(), "devices": devices}}
     runio.write_json(os.path.join(out, "table_row.json"), saved)
     return saved
 
@@ -392,7 +400,8 @@ def _same_run(out, cfg) -> bool:
         return False
 
 
-def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also, options):
+def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also, options,
+              cards=None):
     also = "".join(f" crosses {float(t):.0%} at |" for t in cross_also)
     lines = ["| row | interactions | success | converged | sub-tasks | paper interactions | "
              f"paper success | crosses {threshold:.0%} at |{also}",
@@ -426,9 +435,19 @@ def _markdown(table, rows, cross, ttt, tests, at, figure, threshold, cross_also,
     lines += ["", f"Curves: {os.path.basename(figure)}", ""]
     if options:              # the setting (and the command line's): what every row ran under
         lines += [f"Every row ran with `{' '.join(options)}`.", ""]
+    if cards and len({runio.device_tag(d) for ds in cards.values() for d in ds}) > 1:
+        lines += [_cards_line(cards), ""]
     if table.paper_note:
         lines += [f"The paper: {table.paper_note}", ""]
     return "\n".join(lines)
+
+
+def _cards_line(cards):
+    """Which card each row trained on, for a table whose rows did not all run on one: the
+    interaction counts compare across cards, their wall times do not."""
+    named = "; ".join(f"{n} on {' then '.join(runio.device_tag(d) for d in ds)}"
+                      for n, ds in cards.items())
+    return f"Rows ran on more than one card ({named}): compare their wall times only on one."
 
 
 def _plot(grid, curves, path, title, levels):

@@ -7,7 +7,8 @@ comparison: more trials per row than one run gave, without rerunning the first.
 
 Each source is a table's `--out` folder (paper_table.py): <row>/table_row.json and
 <row>/summary.json per row. The sources must be the same experiment: the same domain, budget,
-edge budget and run options (less `--seed` and the trial count), on the same device, and no
+edge budget and run options (less `--seed` and the trial count), on one platform (rows of
+several cards are named by all of them, gpu-h100-h200; each source's provenance says which), and no
 trial seed may come twice (two runs at one seed are one sample counted twice: refused). Per
 row: trials, converged count, interactions to a converged policy set and final whole-task
 success (mean +- sd over every trial), where the pooled mean curve first crosses the
@@ -49,8 +50,9 @@ def _experiment(saved):
 
 def pool(sources, names):
     """Each row of `names` over every source: {row: {"trials": [...], "curve": array,
-    "sources": [...]}}, after checking that the sources are one experiment on one device."""
-    pooled, device = {}, None
+    "sources": [...]}}, after checking that the sources are one experiment on one platform,
+    and the device name for its files."""
+    pooled, devices = {}, []
     for name in names:
         loaded = [(s, _load(s, name)) for s in sources]
         first = _experiment(loaded[0][1])
@@ -59,11 +61,7 @@ def pool(sources, names):
             if _experiment(saved) != first:
                 raise SystemExit(f"row {name}: {source} ran other settings than {sources[0]} "
                                  f"({_experiment(saved)} against {first}); pool one experiment")
-            tag = runio.device_tag(saved["provenance"]["device"])
-            if device not in (None, tag):
-                raise SystemExit(f"row {name}: {source} ran on {tag}, the others on {device}; "
-                                 "pool rows of one device")
-            device = tag
+            devices += runio.recorded_devices(saved["provenance"])
             seeds += [t["seed"] for t in saved["trials"]]
         repeated = sorted({s for s in seeds if seeds.count(s) > 1})
         if repeated:
@@ -76,7 +74,11 @@ def pool(sources, names):
                          "seeds": [t["seed"] for t in saved["trials"]],
                          "provenance": saved["provenance"]} for s, saved in loaded],
             "key": first}
-    return pooled, device
+    try:
+        return pooled, runio.devices_tag(devices)
+    except ValueError as e:
+        raise SystemExit(f"the sources' rows come from different platforms ({e}); "
+                         "pool rows of one") from None
 
 
 def _row(name, p):

@@ -66,19 +66,53 @@ def utc_now() -> str:
 
 def provenance() -> dict:
     """Package versions and device: what every result file records beside its config."""
-    import jax
-
     versions = {}
     for pkg in ("lsts-jax", "jax", "jaxlib", "flax", "optax", "chex", "gymnax", "numpy"):
         try:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    dev = jax.devices()[0]
     return {"versions": versions, "python": platform.python_version(),
-            "device": {"platform": dev.platform, "kind": dev.device_kind,
-                       "count": jax.device_count()},
-            "host": platform.node()}
+            "device": device_record(), "host": platform.node()}
+
+
+def device_record() -> dict:
+    """This process's device as result files record it: platform, kind of the first device,
+    device count."""
+    import jax
+
+    dev = jax.devices()[0]
+    return {"platform": dev.platform, "kind": dev.device_kind, "count": jax.device_count()}
+
+
+def device_history(earlier: dict | None) -> list[dict]:
+    """Every device a run has trained on, oldest first: `earlier` is the provenance its
+    config.json recorded before a resume (None for a fresh run), and this process's device is
+    added unless it is the last one there. A run resumed on another card (an H100's checkpoint
+    finished on an H200) then says so instead of naming only the card of its last call."""
+    seen = [] if earlier is None else recorded_devices(earlier)
+    here = device_record()
+    return seen if seen and seen[-1] == here else [*seen, here]
+
+
+def recorded_devices(record: dict) -> list[dict]:
+    """The devices a provenance `record` says its run trained on: its `devices`, or its one
+    `device` where it was written before runs kept their history (none if it names none)."""
+    return list(record.get("devices") or [record[k] for k in ("device",) if k in record])
+
+
+def devices_tag(records: list[dict]) -> str:
+    """The device name for result files of rows run on `records`: device_tag's when they agree,
+    the platform and every card otherwise (gpu-h100-h200). Rows of different platforms raise
+    ValueError: a table of CPU and GPU rows would name neither."""
+    tags = sorted({device_tag(r) for r in records})
+    platforms = {r["platform"] for r in records}
+    if len(platforms) > 1:
+        raise ValueError(f"rows ran on {' and '.join(tags)}")
+    if len(tags) == 1:
+        return tags[0]
+    (plat,) = platforms
+    return plat + "".join(t[len(plat):] for t in tags)
 
 
 def device_tag(device: dict | None = None) -> str:

@@ -465,14 +465,19 @@ class Run:
 def run(cfg: RunConfig, resume: str | None = None) -> dict:
     r = Run(cfg)
     os.makedirs(r.out, exist_ok=True)
+    earlier = None        # the provenance of the calls before a resume: its devices go on
     if resume:
         r.load_checkpoint(resume)
+        recorded = os.path.join(resume, "config.json")
+        if os.path.exists(recorded):
+            with open(recorded) as f:
+                earlier = json.load(f)
     else:
         metrics = os.path.join(r.out, "metrics.jsonl")
         if os.path.exists(metrics):
             os.unlink(metrics)
     runio.write_json(os.path.join(r.out, "config.json"),
                      {"config": cfg.to_dict(), **runio.provenance(),
-                      "trial_seeds": r.trial_seeds})
+                      "devices": runio.device_history(earlier), "trial_seeds": r.trial_seeds})
     r.train()
     return r.write_outputs()

@@ -88,6 +88,7 @@ def test_table_files(built):
     config = json.loads((root / "runs" / "lfs_h50" / "config.json").read_text())
     assert config["config"]["horizon"] == 50          # the row's own options reached its run
     assert result["config"]["domain"] == "gridworld" and result["device"]["platform"] == "cpu"
+    assert [d["platform"] for d in result["cards"]["lfs_h50"]] == ["cpu"]   # run() recorded it
     assert len(result["mean_curves"]["lfs"]) == len(result["curve_grid"]) == 201
     md = (root / "results" / "tiny_cpu.md").read_text()
     assert "| lfs |" in md and "0 at 5e7" in md
@@ -214,17 +215,49 @@ def test_jobs_run_rows_in_processes_of_their_own(built, tmp_path):
         assert got["curve"] == want["curve"] and got["row"]["trials"] == want["row"]["trials"]
 
 
-def test_rows_from_different_devices_are_refused(built, tmp_path):
-    root, _ = built
-    out = tmp_path / "runs"
+H100 = {"platform": "gpu", "kind": "NVIDIA H100 80GB HBM3", "count": 1}
+H200 = {"platform": "gpu", "kind": "NVIDIA H200", "count": 1}
+
+
+def _rows_on(root, out, devices):
+    """The built rows copied to `out`, each row's provenance edited to name `devices[row]`:
+    a record (one device, as rows recorded before they kept a history) or a list."""
     for name in TINY.rows:
         row = json.loads((root / "runs" / name / "table_row.json").read_text())
-        if name == "lfs_h50":
-            row["provenance"]["device"] = {"platform": "gpu", "kind": "NVIDIA H100 80GB HBM3"}
+        record = devices[name]
+        row["provenance"].pop("devices", None)
+        row["provenance"].update({"devices": record} if isinstance(record, list)
+                                 else {"device": record})
         (out / name).mkdir(parents=True)
         (out / name / "table_row.json").write_text(json.dumps(row))
-    with pytest.raises(SystemExit, match="different devices"):
-        paper_table.main(TINY, ["--out", str(out), "--reuse", *ARGS])
+
+
+def test_rows_of_several_cards_gather_into_one_table_that_names_them(built, tmp_path,
+                                                                     monkeypatch):
+    """An H200 row beside one begun on an H100 and finished on an H200: one table, named by
+    both cards, whose markdown and JSON say which row ran where (interactions compare across
+    cards; wall times do not)."""
+    root, _ = built
+    monkeypatch.setattr(paper_table, "RESULTS", str(tmp_path / "results"))
+    _rows_on(root, tmp_path / "runs", {"lfs": H200, "lfs_h50": [H100, H200]})
+    paper_table.main(TINY, ["--out", str(tmp_path / "runs"), "--reuse", *ARGS])
+    result = json.loads((tmp_path / "results" / "tiny_gpu-h100-h200.json").read_text())
+    assert result["cards"] == {"lfs": [H200], "lfs_h50": [H100, H200]}
+    md = (tmp_path / "results" / "tiny_gpu-h100-h200.md").read_text()
+    assert "(lfs on gpu-h200; lfs_h50 on gpu-h100 then gpu-h200)" in md
+
+
+def test_rows_of_one_card_name_no_cards_and_rows_of_two_platforms_are_refused(
+        built, tmp_path, monkeypatch):
+    root, _ = built
+    monkeypatch.setattr(paper_table, "RESULTS", str(tmp_path / "results"))
+    _rows_on(root, tmp_path / "h100", {"lfs": H100, "lfs_h50": [H100]})
+    paper_table.main(TINY, ["--out", str(tmp_path / "h100"), "--reuse", *ARGS])
+    assert "more than one card" not in (tmp_path / "results" / "tiny_gpu-h100.md").read_text()
+    cpu = json.loads((root / "runs" / "lfs" / "table_row.json").read_text())["provenance"]
+    _rows_on(root, tmp_path / "mixed", {"lfs": cpu["device"], "lfs_h50": H100})
+    with pytest.raises(SystemExit, match=r"different platforms \(rows ran on cpu and gpu-h100"):
+        paper_table.main(TINY, ["--out", str(tmp_path / "mixed"), "--reuse", *ARGS])
 
 
 @pytest.mark.parametrize("argv, message", [(["--methods", "lfs,qrm"], "unknown row 'qrm'"),
@@ -284,12 +317,12 @@ def _edited_copy(src, dst, name, edit):
 @pytest.mark.parametrize("at_seed1, edit, message", [
     (False, lambda s: None, "trial seed .* comes in more than one source"),
     (True, lambda s: s["key"].update(budget=2048.0), "ran other settings"),
-    (True, lambda s: s["provenance"].update(device={"platform": "gpu", "kind": "NVIDIA H100"}),
-     "ran on gpu-h100, the others on cpu")],
-    ids=["same seeds", "other settings", "other device"])
+    (True, lambda s: s["provenance"].update(devices=[{"platform": "gpu", "kind": "NVIDIA H100"}]),
+     r"different platforms \(rows ran on cpu and gpu-h100\)")],
+    ids=["same seeds", "other settings", "other platform"])
 def test_pooling_refuses_what_is_not_one_experiment(built, seed1, tmp_path, monkeypatch,
                                                     at_seed1, edit, message):
-    """The same seeds twice, other settings, another device: one clear refusal, no file."""
+    """The same seeds twice, other settings, another platform: one clear refusal, no file."""
     root, _ = built
     monkeypatch.setattr(pool_rows, "RESULTS", str(tmp_path / "results"))
     other = _edited_copy(seed1 if at_seed1 else root / "runs", tmp_path / "other", "lfs", edit)

@@ -81,10 +81,14 @@ def test_resume_ends_with_the_same_summary(lsts_run, tmp_path):
     cfg, _ = parse_config(SMALL + ["--method", "lsts", "--out", str(tmp_path),
                                    "--checkpoint-every", "3"])
     r = Run(cfg)
-    (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict()}))
+    # the calls before the resume ran on a GPU: config.json goes on naming it
+    h100 = {"platform": "gpu", "kind": "NVIDIA H100 80GB HBM3", "count": 1}
+    (tmp_path / "config.json").write_text(json.dumps({"config": cfg.to_dict(), "device": h100}))
     assert r.train(stop_after=7) is False      # "killed" after 7 teacher steps
     del r
     assert_resumes_to(out, tmp_path)
+    devices = json.loads((tmp_path / "config.json").read_text())["devices"]
+    assert len(devices) == 2 and devices[0] == h100 and devices[1]["platform"] == "cpu"
 
 
 @pytest.fixture(scope="module")
