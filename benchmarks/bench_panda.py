@@ -18,9 +18,10 @@ benchmarks/bench_panda_spots.sh runs one row at a time through GPU calls of 10 m
 
 Interactions to a converged policy set, final whole-task success, curves and time-to-threshold
 at 90 % (LSTS against DiRL^c: the paper reads 5e5 off its curves; `--threshold` sets it), and
-the first crossings of 50 % beside it (`--also-at`), since LSTS stops each of the four edges
-at eta = 0.93 and its whole task stays below 90 % (0.62-0.74 in the five trials on the H100). MJX on
-a CPU compiles for minutes and steps slowly, so --small only shows that the pipeline runs.
+the first crossings of 50 % beside it (the table's `also_at`; `--also-at` names others), since
+LSTS stops each of the four edges at eta = 0.93 and its whole task stays below 90 % (0.62-0.74
+in the five trials on the H100). MJX on a CPU compiles for minutes and steps slowly, so
+--small only shows that the pipeline runs.
 Writes benchmarks/results/bench_panda_<device>[_small].{json,md,png}; needs the `mjx` extra.
 """
 
@@ -43,7 +44,7 @@ PANDA = Table(
     name="bench_panda", domain="panda",
     rows={m: (m, SETTINGS) for m in ("lsts", "dirl_c", "lfs")},
     paper={},            # the paper gives curves only
-    small=(1, 2e3, 1e3), full=(5, 4e6, 2e6), title="Panda push", threshold=0.9,
+    small=(1, 2e3, 1e3), full=(5, 4e6, 2e6), title="Panda push", threshold=0.9, also_at=(0.5,),
     paper_note="curves only (10 trials, PyBullet, DDPG + HER); LSTS reaches its threshold 5e5 "
                "interactions before DiRL^c, the best baseline.")
 

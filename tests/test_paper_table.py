@@ -339,6 +339,7 @@ def test_bench_panda_rows_run_the_settings_the_arm_learnt_under():
     from benchmarks.bench_planar_push import PLANAR_PUSH
 
     assert set(PANDA.rows) == {"lsts", "dirl_c", "lfs"} and PANDA.full == (5, 4e6, 2e6)
+    assert (PANDA.threshold, PANDA.also_at) == (0.9, (0.5,))  # LSTS's whole task stays below 90 %
     for method, options in PANDA.rows.values():
         cfg, _ = parse_config(["--domain", "panda", "--method", method, *options])
         assert cfg.spec == "achieve near1 ; achieve p1 ; achieve near2 ; achieve p2"
