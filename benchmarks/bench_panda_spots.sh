@@ -6,9 +6,9 @@
 # greedy envs; bench_panda's budget of 4e6 by default and DiRL's edge budget 2e6 for every row,
 # so that rows of several calls, seeds and sessions gather into one table (`python -m
 # benchmarks.bench_panda --reuse --out runs/<name>` with the row's mode options) or pool
-# (`python -m benchmarks.pool_rows`); on the first rows' H100 (`kind` nvidia-h100-x1) where one
-# comes, else on an H200: interaction counts compare across cards, and a table or pool of rows
-# from both is named gpu-h100-h200 and says which row (or resumed part of one) ran on which.
+# (`python -m benchmarks.pool_rows`); on whichever of an H100 or an H200 comes (`kind`
+# nvidia-h200): interaction counts compare across cards, and a table or pool of rows from both
+# is named gpu-h100-h200 and says which row (or resumed part of one) ran on which.
 # One row per call chain, alone on the GPU:
 #
 #   bash benchmarks/gpu_run.sh "bash benchmarks/bench_panda_spots.sh chain lsts 1 3"
