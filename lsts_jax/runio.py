@@ -98,7 +98,9 @@ def device_history(earlier: dict | None) -> list[dict]:
 def recorded_devices(record: dict) -> list[dict]:
     """The devices a provenance `record` says its run trained on: its `devices`, or its one
     `device` where it was written before runs kept their history (none if it names none)."""
-    return list(record.get("devices") or [record[k] for k in ("device",) if k in record])
+    if record.get("devices"):
+        return list(record["devices"])
+    return [record["device"]] if "device" in record else []
 
 
 def devices_tag(records: list[dict]) -> str:
